@@ -1,0 +1,78 @@
+"""r4pin: models, simulation and control of the R4 redundantly actuated parallel robot.
+
+The R4 (Corbel et al. 2010) is a Delta-like parallel robot with four motors
+driving a plate in pure translation (3 DoF). This package holds its
+parameters, closed-form kinematics, the paper's simplified dynamic model and
+the two case-study trajectories of "Dual-space control of the R4"
+(R4-SPEC.md in the project's shared sources). SI units throughout.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import (
+    InvalidInputError,
+    InvalidParameterError,
+    ModelFileError,
+    R4Error,
+    SingularityError,
+    UnreachableError,
+)
+from .kinematics import (
+    ForwardKinematicsSolution,
+    LegGeometry,
+    elbow_positions,
+    forward_kinematics,
+    inverse_jacobian,
+    inverse_jacobian_derivative_times_velocity,
+    inverse_kinematics,
+    leg_geometry,
+    null_space,
+    pseudo_inverse,
+    solve_forward_kinematics,
+)
+from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
+from .simplified import SimplifiedModel, TaskSpaceTerms
+from .trajectories import G, PickAndPlace, QuinticMove, Spiral, Trajectory, TrajectorySample
+
+try:
+    __version__ = version("r4pin")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "__version__",
+    # errors
+    "R4Error",
+    "InvalidInputError",
+    "InvalidParameterError",
+    "ModelFileError",
+    "UnreachableError",
+    "SingularityError",
+    # parameters
+    "R4Params",
+    "N_LEGS",
+    "PAPER_ITOT",
+    "PAPER_MTOT",
+    # kinematics
+    "LegGeometry",
+    "leg_geometry",
+    "inverse_kinematics",
+    "forward_kinematics",
+    "solve_forward_kinematics",
+    "ForwardKinematicsSolution",
+    "inverse_jacobian",
+    "inverse_jacobian_derivative_times_velocity",
+    "pseudo_inverse",
+    "null_space",
+    "elbow_positions",
+    # dynamics
+    "SimplifiedModel",
+    "TaskSpaceTerms",
+    # trajectories
+    "G",
+    "Trajectory",
+    "TrajectorySample",
+    "Spiral",
+    "QuinticMove",
+    "PickAndPlace",
+]

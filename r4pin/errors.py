@@ -1,0 +1,68 @@
+"""One exception family for everything r4pin refuses to do.
+
+Every error raised on purpose by r4pin derives from :class:`R4Error`, so a
+caller can catch the whole family with one ``except`` clause. Messages say
+what was wrong and what is allowed.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "R4Error",
+    "InvalidInputError",
+    "InvalidParameterError",
+    "ModelFileError",
+    "UnreachableError",
+    "SingularityError",
+]
+
+
+class R4Error(Exception):
+    """Base class of all r4pin errors."""
+
+
+class InvalidInputError(R4Error, ValueError):
+    """An argument has the wrong shape, is not finite, or is out of range."""
+
+
+class InvalidParameterError(R4Error, ValueError):
+    """A robot, controller or simulation parameter is invalid.
+
+    ``field`` names the offending parameter when there is one.
+    """
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
+
+
+class ModelFileError(R4Error):
+    """A parameter, URDF or closure file is malformed or incomplete."""
+
+
+class UnreachableError(R4Error, ValueError):
+    """A plate position lies outside the workspace of at least one leg.
+
+    ``leg`` is the first leg (0..3) that cannot reach, ``shortfall`` the
+    distance [m] by which its forearm is too short (positive) or the point
+    is too close to reach (negative).
+    """
+
+    def __init__(self, message: str, leg: int, shortfall: float):
+        super().__init__(message)
+        self.leg = leg
+        self.shortfall = shortfall
+
+
+class SingularityError(R4Error):
+    """A configuration is (near-)singular: the requested map does not exist.
+
+    ``kind`` is ``"serial"`` (an arm and its forearm aligned: the joint rate
+    of that leg is unbounded) or ``"parallel"`` (the inverse Jacobian lost
+    rank: the plate is not controlled in some direction).
+    """
+
+    def __init__(self, message: str, kind: str, measure: float):
+        super().__init__(message)
+        self.kind = kind
+        self.measure = measure

@@ -1,0 +1,295 @@
+"""Parameters of the R4 (R4-SPEC.md §1–3; paper Tables 1–3).
+
+:class:`R4Params` is the single source of every number that describes the
+robot, its controller gains and its sample time. It is frozen, validated on
+construction, and saved to / loaded from a human-readable TOML file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import tomli_w
+
+from .errors import InvalidParameterError, ModelFileError, R4Error
+
+__all__ = ["R4Params", "PAPER_ITOT", "PAPER_MTOT", "N_LEGS"]
+
+#: Number of legs (actuators) n; the plate has m = 3 translational DoF.
+N_LEGS = 4
+
+#: Equivalent actuator-side inertia Itot [kg·m²] that the paper states and
+#: uses as its joint feedforward gain Kffa (Table 3). Table 2 implies 0.0093
+#: (see :attr:`R4Params.itot_table2`); the 29 % gap is unexplained in the paper.
+PAPER_ITOT = 0.012
+
+#: Equivalent plate mass Mtot [kg] that the paper states (eq. 7, Kffc).
+PAPER_MTOT = 0.33
+
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+_ZERO43 = ((0.0, 0.0, 0.0),) * 4
+
+
+@dataclass(frozen=True)
+class R4Params:
+    """Geometry, dynamics, gains and timing of the R4. SI units.
+
+    Defaults are the paper's Tables 1–3 and R4-SPEC.md's fixed assumptions.
+    Legs i = 0..3 stand at azimuth α_i = i·π/2 (spec §1).
+
+    The two ``leg_*_errors`` fields describe a *real* robot that differs from
+    its nominal geometry (zero by default): a controller built from nominal
+    parameters driving a plant built with these errors sees four encoders
+    that never agree exactly (the paper's Fig. 4).
+    """
+
+    # --- geometry, Table 1 and spec §1 ---
+    base_radius: float = 0.135  #: rb, radius of the actuator-axis circle [m]
+    plate_radius: float = 0.05  #: rtp, radius of the plate attachment circle [m]
+    arm_length: float = 0.2  #: li, actuator axis to elbow [m]
+    forearm_length: float = 0.53  #: Li, elbow to plate attachment [m]
+    parallelogram_width: float = 0.06  #: w, rod spacing in a forearm [m] (spec assumption)
+    home: tuple[float, float, float] = (0.0, 0.0, -0.55)  #: x0, home plate position [m]
+
+    # --- dynamics, Table 2 and spec §2 ---
+    plate_mass: float = 0.2  #: Mtp [kg]
+    forearm_mass: float = 0.065  #: Mforearm, one leg's forearm, both rods [kg]
+    actuator_inertia: float = 0.003  #: Iact, rotor about its axis [kg·m²]
+    arm_inertia: float = 0.005  #: Iarm, arm about the actuator axis [kg·m²]
+    gravity: float = 9.81  #: magnitude of gravity along -z [m/s²]
+    torque_limit: float = 127.0  #: Γmax, per motor [N·m]
+
+    # --- controller, Table 3 and spec §3 ---
+    kp: float = 8000.0  #: Cartesian proportional gain [N/m]
+    ki: float = 600.0  #: Cartesian integral gain [N/(m·s)]
+    kd: float = 40.0  #: Cartesian derivative gain [N·s/m]
+    kffc: float = PAPER_MTOT  #: Cartesian acceleration feedforward gain [kg]
+    kffa: float = PAPER_ITOT  #: joint acceleration feedforward gain [kg·m²]
+    sample_time: float = 1e-4  #: Ts, controller sampling period [s] (10 kHz)
+
+    # --- deviations of a real robot from the nominal geometry ---
+    leg_arm_length_errors: tuple[float, float, float, float] = _ZERO4  #: per-leg Δli [m]
+    leg_shoulder_errors: tuple[tuple[float, float, float], ...] = field(
+        default=_ZERO43
+    )  #: per-leg shoulder offset ΔA_i in the base frame [m], shape (4, 3)
+
+    def __post_init__(self) -> None:
+        _check_params(self)
+
+    # ------------------------------------------------------------------
+    @property
+    def mtot(self) -> float:
+        """Mtot = Mtp + n·Mforearm/2 [kg] (spec §2; 0.33 with the defaults)."""
+        return self.plate_mass + N_LEGS * self.forearm_mass / 2.0
+
+    @property
+    def itot_table2(self) -> float:
+        """Itot = Iact + Iarm + li²·Mforearm/2 [kg·m²] implied by Table 2 (0.0093).
+
+        The paper states 0.012 instead (:data:`PAPER_ITOT`).
+        """
+        return self.actuator_inertia + self.arm_inertia + self.arm_length**2 * self.forearm_mass / 2.0
+
+    @property
+    def arm_mass(self) -> float:
+        """Arm mass [kg] used for gravity: a uniform rod with inertia Iarm about
+        its end, 3·Iarm/li² (spec §2 assumption; 0.375 kg with the defaults)."""
+        return 3.0 * self.arm_inertia / self.arm_length**2
+
+    @property
+    def leg_azimuths(self) -> tuple[float, ...]:
+        """α_i = i·π/2 [rad] (spec §1)."""
+        return tuple(i * math.pi / 2.0 for i in range(N_LEGS))
+
+    @property
+    def has_leg_errors(self) -> bool:
+        """True if any per-leg geometric error is non-zero."""
+        return any(self.leg_arm_length_errors) or any(any(e) for e in self.leg_shoulder_errors)
+
+    def replace(self, **changes) -> R4Params:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def nominal(self) -> R4Params:
+        """The same robot without per-leg geometric errors."""
+        return self.replace(leg_arm_length_errors=_ZERO4, leg_shoulder_errors=_ZERO43)
+
+    # ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain dict of all fields (tuples as lists), for TOML/JSON."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                value = [list(v) if isinstance(v, tuple) else v for v in value]
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "parameters") -> R4Params:
+        """Build from a dict holding every field; unknown or missing fields are errors."""
+        if not isinstance(data, dict):
+            raise ModelFileError(f"{source}: expected a table of parameters, got {type(data).__name__}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ModelFileError(f"{source}: unknown field(s) {unknown}; allowed: {names}")
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise ModelFileError(f"{source}: missing field(s) {missing}")
+        kwargs = {}
+        for f in fields(cls):
+            value = data[f.name]
+            try:
+                if f.name == "home":
+                    value = _float_tuple(value, 3)
+                elif f.name == "leg_arm_length_errors":
+                    value = _float_tuple(value, N_LEGS)
+                elif f.name == "leg_shoulder_errors":
+                    if not isinstance(value, (list, tuple)) or len(value) != N_LEGS:
+                        raise TypeError("expected 4 rows of 3 numbers")
+                    value = tuple(_float_tuple(v, 3) for v in value)
+                else:
+                    if isinstance(value, bool) or not isinstance(value, (int, float)):
+                        raise TypeError(f"expected a number, got {value!r}")
+                    value = float(value)
+            except (TypeError, ValueError) as exc:
+                raise ModelFileError(f"{source}: field '{f.name}': {exc}") from exc
+            kwargs[f.name] = value
+        try:
+            return cls(**kwargs)
+        except InvalidParameterError as exc:
+            raise ModelFileError(f"{source}: {exc}") from exc
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the parameters as TOML, atomically (temp file + rename)."""
+        path = Path(path)
+        text = "# r4pin R4Params, SI units (see r4pin/params.py for each field)\n"
+        text += tomli_w.dumps(self.to_dict())
+        atomic_write_text(path, text)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> R4Params:
+        """Read parameters saved by :meth:`save`; errors name the bad field."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError as exc:
+            raise ModelFileError(f"{path}: no such parameter file") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
+        return cls.from_dict(data, source=str(path))
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader never sees a half file."""
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _float_tuple(value, n: int) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise TypeError(f"expected a list of {n} numbers, got {value!r}")
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TypeError(f"expected numbers, got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+_POSITIVE = (
+    "base_radius",
+    "plate_radius",
+    "arm_length",
+    "forearm_length",
+    "parallelogram_width",
+    "plate_mass",
+    "forearm_mass",
+    "actuator_inertia",
+    "arm_inertia",
+    "torque_limit",
+    "sample_time",
+)
+_NON_NEGATIVE = ("gravity", "kp", "ki", "kd", "kffc", "kffa")
+
+
+def _check_params(p: R4Params) -> None:
+    for name in _POSITIVE + _NON_NEGATIVE:
+        value = getattr(p, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InvalidParameterError(f"{name} must be a finite number, got {value!r}", name)
+        if name in _POSITIVE and value <= 0:
+            raise InvalidParameterError(f"{name} must be > 0, got {value}", name)
+        if name in _NON_NEGATIVE and value < 0:
+            raise InvalidParameterError(f"{name} must be >= 0, got {value}", name)
+    for name, shape in (("home", (3,)), ("leg_arm_length_errors", (4,)), ("leg_shoulder_errors", (4, 3))):
+        value = getattr(p, name)
+        flat = _flatten(value, shape)
+        if flat is None:
+            raise InvalidParameterError(f"{name} must have shape {shape}, got {value!r}", name)
+        if not all(math.isfinite(v) for v in flat):
+            raise InvalidParameterError(f"{name} must be finite, got {value!r}", name)
+    if p.plate_radius >= p.base_radius:
+        raise InvalidParameterError(
+            f"plate_radius ({p.plate_radius} m) must be smaller than base_radius ({p.base_radius} m)",
+            "plate_radius",
+        )
+    for i, e in enumerate(p.leg_arm_length_errors):
+        if p.arm_length + e <= 0:
+            raise InvalidParameterError(
+                f"leg {i}: arm length {p.arm_length} + error {e} must stay > 0", "leg_arm_length_errors"
+            )
+    if p.sample_time > 0.01:
+        raise InvalidParameterError(
+            f"sample_time must be <= 0.01 s for this fast a robot, got {p.sample_time}", "sample_time"
+        )
+    # A reachable, non-singular home (imported here: kinematics needs this module).
+    from .kinematics import inverse_jacobian, inverse_kinematics
+
+    try:
+        inverse_kinematics(p.home, p)
+        inverse_jacobian(p.home, p)
+    except R4Error as exc:
+        raise InvalidParameterError(f"home {p.home} is not a usable configuration: {exc}", "home") from exc
+
+
+def _flatten(value, shape):
+    if len(shape) == 1:
+        if not isinstance(value, tuple) or len(value) != shape[0]:
+            return None
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+            return None
+        return [float(v) for v in value]
+    if not isinstance(value, tuple) or len(value) != shape[0]:
+        return None
+    out = []
+    for row in value:
+        r = _flatten(row, shape[1:])
+        if r is None:
+            return None
+        out.extend(r)
+    return out

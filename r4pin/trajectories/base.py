@@ -1,0 +1,69 @@
+"""The trajectory protocol: a duration and exact samples of x, ẋ, ẍ."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from .._validate import as_times
+
+__all__ = ["Trajectory", "TrajectorySample", "G"]
+
+#: Standard gravity [m/s²], the unit "G" of the paper's accelerations.
+G = 9.81
+
+
+class TrajectorySample(NamedTuple):
+    """Reference samples; each array has shape t.shape + (3,).
+
+    Attributes:
+        position: x_d [m]; velocity: ẋ_d [m/s]; acceleration: ẍ_d [m/s²].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class Trajectory(ABC):
+    """A desired plate trajectory with analytic derivatives.
+
+    Subclasses implement :meth:`_sample` on a float array of times inside or
+    outside [0, duration] (before 0 the trajectory rests at its start, after
+    ``duration`` at its end).
+    """
+
+    #: Total duration [s].
+    duration: float
+
+    def sample(self, t) -> TrajectorySample:
+        """x_d, ẋ_d, ẍ_d at time(s) t [s], exact (no differencing); vectorised."""
+        return self._sample(as_times(t))
+
+    @abstractmethod
+    def _sample(self, t: np.ndarray) -> TrajectorySample: ...
+
+    @property
+    def start(self) -> np.ndarray:
+        """x_d(0) [m], shape (3,)."""
+        return self.sample(0.0).position
+
+    def times(self, dt: float) -> np.ndarray:
+        """Sample instants 0, dt, 2·dt, … up to ``duration`` inclusive [s]."""
+        n = int(round(self.duration / dt))
+        return np.arange(n + 1) * dt
+
+    def peak_acceleration(self, dt: float = 1e-4) -> float:
+        """max‖ẍ_d‖ [m/s²] over samples every ``dt`` seconds."""
+        t = self.times(dt)
+        peak = 0.0
+        for chunk in np.array_split(t, max(1, len(t) // 100_000)):
+            acc = self.sample(chunk).acceleration
+            peak = max(peak, float(np.max(np.linalg.norm(acc, axis=-1))))
+        return peak
+
+    def peak_acceleration_g(self, dt: float = 1e-4) -> float:
+        """Peak acceleration in units of G = 9.81 m/s²."""
+        return self.peak_acceleration(dt) / G

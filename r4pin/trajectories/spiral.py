@@ -1,0 +1,84 @@
+"""Case study 1: the spiral in the X–Y plane (paper eq. 13, R4-SPEC.md §4)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validate import as_points
+from ..errors import InvalidParameterError
+from .base import Trajectory, TrajectorySample
+
+__all__ = ["Spiral"]
+
+
+class Spiral(Trajectory):
+    """x_d = x0 + Kmod(t)·r·(sin ωt, sin(ωt + π/2), 0)  (eq. 13).
+
+    Kmod(t) = 0.5·(1 + sin(2π(t − t0)/T + 3π/2)) for t0 ≤ t ≤ t0 + T, else 0.
+    With t0 = 3 s and T = 15 s this is the paper's
+    Kmod = 0.5·(1 + sin(2πt/15 + 3π/2 − 2π/5)), offset 0.5 restored (spec §4):
+    the radius grows from 0 to r at t = 10.5 s and back to 0 at 18 s, with
+    zero radius rate at both ends.
+
+    Args:
+        center: x0 [m]. radius: r [m]. angular_frequency: ω [rad/s]
+        (13π: 6.5 revolutions per second). ramp_start: t0 [s].
+        ramp_duration: T [s]. duration: total length [s].
+    """
+
+    def __init__(
+        self,
+        center=(0.0, 0.0, -0.55),
+        radius: float = 0.125,
+        angular_frequency: float = 13.0 * math.pi,
+        ramp_start: float = 3.0,
+        ramp_duration: float = 15.0,
+        duration: float = 20.0,
+    ):
+        self.center = as_points(center, 3, "center").copy()
+        for name, v in (("radius", radius), ("angular_frequency", angular_frequency),
+                        ("ramp_duration", ramp_duration), ("duration", duration)):
+            if not (math.isfinite(v) and v > 0):
+                raise InvalidParameterError(f"{name} must be a finite number > 0, got {v!r}", name)
+        if not (math.isfinite(ramp_start) and 0 <= ramp_start and ramp_start + ramp_duration <= duration):
+            raise InvalidParameterError(
+                f"the ramp [{ramp_start}, {ramp_start + ramp_duration}] s must lie inside [0, {duration}] s",
+                "ramp_start",
+            )
+        self.radius = float(radius)
+        self.omega = float(angular_frequency)
+        self.ramp_start = float(ramp_start)
+        self.ramp_duration = float(ramp_duration)
+        self.duration = float(duration)
+
+    def __repr__(self) -> str:
+        return (f"Spiral(center={tuple(self.center)}, radius={self.radius}, "
+                f"angular_frequency={self.omega:.6g}, ramp_start={self.ramp_start}, "
+                f"ramp_duration={self.ramp_duration}, duration={self.duration})")
+
+    def modulation(self, t):
+        """Kmod and its first two time derivatives at t (arrays like t)."""
+        t = np.asarray(t, dtype=float)
+        big = 2.0 * math.pi / self.ramp_duration
+        theta = big * (t - self.ramp_start) + 1.5 * math.pi
+        inside = (t >= self.ramp_start) & (t <= self.ramp_start + self.ramp_duration)
+        k = np.where(inside, 0.5 * (1.0 + np.sin(theta)), 0.0)
+        k1 = np.where(inside, 0.5 * big * np.cos(theta), 0.0)
+        k2 = np.where(inside, -0.5 * big * big * np.sin(theta), 0.0)
+        return k, k1, k2
+
+    def _sample(self, t: np.ndarray) -> TrajectorySample:
+        k, k1, k2 = self.modulation(t)
+        w, r = self.omega, self.radius
+        s, c = np.sin(w * t), np.cos(w * t)  # sin(ωt + π/2) = cos ωt
+        zero = np.zeros_like(t)
+        e = np.stack([s, c, zero], axis=-1)  # radial direction
+        de = np.stack([w * c, -w * s, zero], axis=-1)  # d/dt of e
+        dde = np.stack([-w * w * s, -w * w * c, zero], axis=-1)
+        k, k1, k2 = k[..., None], k1[..., None], k2[..., None]
+        pos = self.center + r * k * e
+        vel = r * (k1 * e + k * de)
+        acc = r * (k2 * e + 2.0 * k1 * de + k * dde)
+        return TrajectorySample(pos, vel, acc)
