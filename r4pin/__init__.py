@@ -34,6 +34,23 @@ from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
 from .simplified import SimplifiedModel, TaskSpaceTerms
 from .trajectories import G, PickAndPlace, QuinticMove, Spiral, Trajectory, TrajectorySample
 
+_LAZY = {
+    # the closed-loop model imports Pinocchio: load it on first use only
+    "ClosedLoopModel": "closed_loop",
+    "Friction": "closed_loop",
+    "ConstraintDynamicsSolution": "closed_loop",
+    "TreeState": "closed_loop",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'r4pin' has no attribute {name!r}")
+
+
 try:
     __version__ = version("r4pin")
 except PackageNotFoundError:  # running from a source tree without installation
@@ -68,6 +85,10 @@ __all__ = [
     # dynamics
     "SimplifiedModel",
     "TaskSpaceTerms",
+    "ClosedLoopModel",
+    "Friction",
+    "ConstraintDynamicsSolution",
+    "TreeState",
     # trajectories
     "G",
     "Trajectory",

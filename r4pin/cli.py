@@ -22,6 +22,16 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .description import DEFAULT_DESCRIPTION_DIR, write_description
+    from .params import R4Params
+
+    params = R4Params.load(args.params) if args.params else R4Params()
+    for path in write_description(args.out or DEFAULT_DESCRIPTION_DIR, params):
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="r4pin", description="Model, simulate and control the R4 parallel robot.")
     parser.add_argument("--version", action="store_true", help="print the r4pin version and exit")
@@ -30,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("home", help="the robot at home: joint angles, Jacobian, Cartesian inertia")
     p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
     p.set_defaults(func=_cmd_home)
+
+    p = sub.add_parser("urdf", help="generate the URDF tree, SRDF and loop-closure file from the parameters")
+    p.add_argument("--out", help="description folder (default: the repository's urdf/r4_description)")
+    p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
+    p.set_defaults(func=_cmd_urdf)
 
     p = sub.add_parser("params", help="write the default parameters as an editable TOML file")
     p.add_argument("--out", required=True, help="file to write")
