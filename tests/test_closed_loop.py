@@ -275,3 +275,61 @@ def test_batches(full, rng):
     np.testing.assert_allclose(a.reshape(6, 3)[4], full.forward_dynamics(x[4], xd[4], tau[4]), atol=0)
     assert full.mass_matrix(x).shape == (6, 3, 3)
     assert full.inverse_dynamics(x, xd, np.zeros((6, 3))).shape == (6, 4)
+
+
+class SpecFullModel:
+    """The spec §2 full model written independently of Pinocchio: a Lagrangian in plate coordinates.
+
+    Kinetic energy: plate ½Mtp|ẋ|²; rotor + arm ½(Iact + Iarm)q̇ᵢ²; a uniform rod from B to C
+    (m/6)(|v_B|² + v_B·v_C + |v_C|²), with v_B = sᵢ·q̇ᵢ, v_C = ẋ, q̇ = Jm·ẋ. Potential: plate,
+    arm (0.375 kg at li/2) and rod (at (B + C)/2). Euler–Lagrange by central differences.
+    """
+
+    def __init__(self, p, gravity):
+        self.p, self.g = p, (p.gravity if gravity else 0.0)
+
+    def _legs(self, x):
+        p = self.p
+        q = r4pin.inverse_kinematics(x, p)
+        jm = r4pin.inverse_jacobian(x, p)
+        u = np.array([[np.cos(i * np.pi / 2), np.sin(i * np.pi / 2), 0] for i in range(4)])
+        s = p.arm_length * (-np.sin(q)[:, None] * u - np.cos(q)[:, None] * np.array([0, 0, 1.0]))
+        return q, jm, s, u
+
+    def mass(self, x):
+        p, m = self.p, self.p.forearm_mass
+        _, jm, s, _ = self._legs(x)
+        out = p.plate_mass * np.eye(3)
+        for i in range(4):
+            pi = np.outer(s[i], jm[i])
+            out += (p.actuator_inertia + p.arm_inertia + m * p.arm_length**2 / 3) * np.outer(jm[i], jm[i])
+            out += m / 6 * (pi + pi.T) + m / 3 * np.eye(3)
+        return out
+
+    def potential(self, x):
+        p = self.p
+        q, _, _, u = self._legs(x)
+        z_b = -p.arm_length * np.sin(q)
+        return self.g * (p.plate_mass * x[2] + p.arm_mass * np.sum(z_b / 2) + p.forearm_mass * np.sum((z_b + x[2]) / 2))
+
+    def forward_dynamics(self, x, xd, tau, h=2e-6):  # FD error ∝ h² (2e-10 relative at 3e-6)
+        m = self.mass(x)
+        mdot = (self.mass(x + h * xd) - self.mass(x - h * xd)) / (2 * h)
+        e = np.eye(3)
+        grad_t = np.array([xd @ (self.mass(x + h * k) - self.mass(x - h * k)) @ xd / (2 * h) for k in e])
+        grad_v = np.array([(self.potential(x + h * k) - self.potential(x - h * k)) / (2 * h) for k in e])
+        jm = r4pin.inverse_jacobian(x, self.p)
+        return np.linalg.solve(m, jm.T @ tau - mdot @ xd + 0.5 * grad_t - grad_v)
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_agrees_with_an_independent_lagrangian_of_the_spec(rng, gravity):
+    p = r4pin.R4Params()
+    model, spec = ClosedLoopModel(p, gravity=gravity), SpecFullModel(p, gravity)
+    worst = 0.0
+    for x, xd in zip(*random_states(rng, 40, speed=3.0), strict=True):
+        tau = rng.normal(0, 20, 4)
+        a, b = model.forward_dynamics(x, xd, tau), spec.forward_dynamics(x, xd, tau)
+        worst = max(worst, np.linalg.norm(a - b) / np.linalg.norm(b))
+        np.testing.assert_allclose(model.mass_matrix(x), spec.mass(x), rtol=1e-12, atol=1e-14)
+    assert worst < 1e-7
