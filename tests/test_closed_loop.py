@@ -312,7 +312,7 @@ class SpecFullModel:
         z_b = -p.arm_length * np.sin(q)
         return self.g * (p.plate_mass * x[2] + p.arm_mass * np.sum(z_b / 2) + p.forearm_mass * np.sum((z_b + x[2]) / 2))
 
-    def forward_dynamics(self, x, xd, tau, h=2e-6):  # FD error ∝ h² (2e-10 relative at 3e-6)
+    def _forward(self, x, xd, tau, h):
         m = self.mass(x)
         mdot = (self.mass(x + h * xd) - self.mass(x - h * xd)) / (2 * h)
         e = np.eye(3)
@@ -320,6 +320,10 @@ class SpecFullModel:
         grad_v = np.array([(self.potential(x + h * k) - self.potential(x - h * k)) / (2 * h) for k in e])
         jm = r4pin.inverse_jacobian(x, self.p)
         return np.linalg.solve(m, jm.T @ tau - mdot @ xd + 0.5 * grad_t - grad_v)
+
+    def forward_dynamics(self, x, xd, tau, h=1e-5):
+        """Central differences of error ∝ h², Richardson-extrapolated to O(h⁴)."""
+        return (4 * self._forward(x, xd, tau, h) - self._forward(x, xd, tau, 2 * h)) / 3
 
 
 @pytest.mark.parametrize("gravity", [False, True])
@@ -332,4 +336,4 @@ def test_agrees_with_an_independent_lagrangian_of_the_spec(rng, gravity):
         a, b = model.forward_dynamics(x, xd, tau), spec.forward_dynamics(x, xd, tau)
         worst = max(worst, np.linalg.norm(a - b) / np.linalg.norm(b))
         np.testing.assert_allclose(model.mass_matrix(x), spec.mass(x), rtol=1e-12, atol=1e-14)
-    assert worst < 1e-7
+    assert worst < 1e-9
