@@ -301,6 +301,10 @@ class ClosedLoopModel:
         self._q = np.zeros(self.model.nq)
         self._v = np.zeros(self.model.nv)
         self._tau = np.zeros(self.model.nv)
+        # r4pin-order position of each Pinocchio coordinate, for the float hot path
+        self._to_pin = [int(k) for k in np.argsort(self._idx)]
+        self._motor_list = [int(k) for k in self._motor]
+        self._plate_list = [int(k) for k in self._plate]
         #: Proximal settings for constraintDynamics: the closures are not
         #: redundant, so mu = 0 and one iteration solve the KKT system exactly.
         self.prox = pin.ProximalSettings(1e-12, 0.0, 1)
@@ -432,6 +436,27 @@ class ClosedLoopModel:
         residual = np.linalg.norm(self.constraint_jacobian(tree.q) @ a + self.constraint_drift(tree.q, tree.v))
         return ConstraintDynamicsSolution(xddot, tree, a, forces, float(residual))
 
+    def acceleration(self, x, xdot, tau) -> tuple[float, float, float]:
+        """ẍ for one state given as float sequences, returned as floats: the
+        simulation's hot path (no validation, no numpy arithmetic). Same
+        result as :meth:`forward_dynamics`."""
+        q_r, v_r = self._scalar(x, xdot)
+        order = self._to_pin
+        q = np.array([q_r[k] for k in order])
+        v = np.array([v_r[k] for k in order])
+        tau_tree = self._tau
+        m0, m1, m2, m3 = self._motor_list
+        if self.friction is None:
+            tau_tree[m0], tau_tree[m1], tau_tree[m2], tau_tree[m3] = tau[0], tau[1], tau[2], tau[3]
+        else:
+            tau_tree[self._motor] = np.asarray(tau, dtype=float) - self.friction.torque(v[self._motor])
+        a = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas, self.prox)
+        p0, p1, p2 = self._plate_list
+        ax, ay, az = float(a[p0]), float(a[p1]), float(a[p2])
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
+            self._check_finite(np.array([ax, ay, az]), x)
+        return ax, ay, az
+
     def _xddot(self, x, xdot, tau) -> np.ndarray:
         """ẍ for one already-validated state: the hot path of the simulation."""
         q_r, v_r = self._scalar(x, xdot)
@@ -524,7 +549,8 @@ class ClosedLoopModel:
         x, xdot, tau = _state(x, xdot, tau)
         if x.ndim != 1:
             raise InvalidInputError("step takes a single state")
-        return rk4_step(self._xddot, x, xdot, tau, dt)
+        xn, vn = rk4_floats(self.acceleration, x.tolist(), xdot.tolist(), tau.tolist(), float(dt))
+        return np.array(xn), np.array(vn)
 
 
 def rk4_step(accel, x, v, tau, dt: float):
@@ -538,6 +564,30 @@ def rk4_step(accel, x, v, tau, dt: float):
     k4v = accel(x + dt * k3x, v + dt * k3v, tau)
     k4x = v + dt * k3v
     return (x + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x), v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+
+def rk4_floats(accel, x, v, tau, h: float):
+    """Classical RK4 of (ẋ, ẍ) = (v, accel(x, v, τ)) on 3-float sequences, τ held.
+
+    Same scheme as :func:`rk4_step`, in plain floats (the 10 kHz hot path).
+    """
+    x0, x1, x2 = x
+    v0, v1, v2 = v
+    hh = 0.5 * h
+    a0, a1, a2 = accel(x, v, tau)
+    bv0, bv1, bv2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
+    b0, b1, b2 = accel((x0 + hh * v0, x1 + hh * v1, x2 + hh * v2), (bv0, bv1, bv2), tau)
+    cv0, cv1, cv2 = v0 + hh * b0, v1 + hh * b1, v2 + hh * b2
+    c0, c1, c2 = accel((x0 + hh * bv0, x1 + hh * bv1, x2 + hh * bv2), (cv0, cv1, cv2), tau)
+    dv0, dv1, dv2 = v0 + h * c0, v1 + h * c1, v2 + h * c2
+    d0, d1, d2 = accel((x0 + h * cv0, x1 + h * cv1, x2 + h * cv2), (dv0, dv1, dv2), tau)
+    h6 = h / 6.0
+    return (
+        (x0 + h6 * (v0 + 2.0 * (bv0 + cv0) + dv0), x1 + h6 * (v1 + 2.0 * (bv1 + cv1) + dv1),
+         x2 + h6 * (v2 + 2.0 * (bv2 + cv2) + dv2)),
+        (v0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), v1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+         v2 + h6 * (a2 + 2.0 * (b2 + c2) + d2)),
+    )
 
 
 def _state(x, xdot, tau):
