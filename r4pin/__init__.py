@@ -4,16 +4,20 @@ The R4 (Corbel et al. 2010) is a Delta-like parallel robot with four motors
 driving a plate in pure translation (3 DoF). This package holds its
 parameters, closed-form kinematics, the paper's simplified dynamic model and
 the two case-study trajectories of "Dual-space control of the R4"
-(R4-SPEC.md in the project's shared sources). SI units throughout.
+(R4-SPEC.md in the project's shared sources), its controllers
+(:mod:`r4pin.control`) and the 10 kHz closed-loop simulation
+(:func:`simulate`, :func:`metrics`). SI units throughout.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .control import CartesianPID, ComputedTorque, Controller, DualSpace, JointPID
 from .errors import (
     InvalidInputError,
     InvalidParameterError,
     ModelFileError,
     R4Error,
+    SimulationDivergedError,
     SingularityError,
     UnreachableError,
 )
@@ -30,8 +34,11 @@ from .kinematics import (
     pseudo_inverse,
     solve_forward_kinematics,
 )
+from .metrics import PAPER_SPIRAL_WINDOW, TrackingMetrics, metrics
 from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
+from .results import SimulationMetadata, SimulationOptions, SimulationResult
 from .simplified import SimplifiedModel, TaskSpaceTerms
+from .simulation import check_trajectory, simulate
 from .trajectories import G, PickAndPlace, QuinticMove, Spiral, Trajectory, TrajectorySample
 
 _LAZY = {
@@ -40,6 +47,7 @@ _LAZY = {
     "Friction": "closed_loop",
     "ConstraintDynamicsSolution": "closed_loop",
     "TreeState": "closed_loop",
+    "ParallelogramModel": "parallelogram",
 }
 
 
@@ -65,6 +73,7 @@ __all__ = [
     "ModelFileError",
     "UnreachableError",
     "SingularityError",
+    "SimulationDivergedError",
     # parameters
     "R4Params",
     "N_LEGS",
@@ -96,4 +105,19 @@ __all__ = [
     "Spiral",
     "QuinticMove",
     "PickAndPlace",
+    # control
+    "Controller",
+    "CartesianPID",
+    "DualSpace",
+    "JointPID",
+    "ComputedTorque",
+    # simulation and results
+    "simulate",
+    "check_trajectory",
+    "SimulationOptions",
+    "SimulationMetadata",
+    "SimulationResult",
+    "metrics",
+    "TrackingMetrics",
+    "PAPER_SPIRAL_WINDOW",
 ]

@@ -23,12 +23,100 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from .description import DEFAULT_DESCRIPTION_DIR, write_description
+    from .description_parallelogram import write_parallelogram_description
     from .params import R4Params
 
     params = R4Params.load(args.params) if args.params else R4Params()
-    for path in write_description(args.out or DEFAULT_DESCRIPTION_DIR, params):
+    root = Path(args.out) if args.out else DEFAULT_DESCRIPTION_DIR.parent
+    written = write_description(root / "r4_description", params)
+    written += write_parallelogram_description(root / "r4_parallelogram_description", params)
+    for path in written:
         print(f"wrote {path}")
+    return 0
+
+
+_CONTROLLERS = ("pid", "dual-space", "joint-pid", "computed-torque")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+
+    from .control import CartesianPID, ComputedTorque, DualSpace, JointPID
+    from .errors import InvalidParameterError, SimulationDivergedError
+    from .metrics import PAPER_SPIRAL_WINDOW, metrics
+    from .params import PAPER_ITOT, R4Params
+    from .simplified import SimplifiedModel
+    from .simulation import simulate
+    from .trajectories import PickAndPlace, Spiral
+
+    params = R4Params.load(args.params) if args.params else R4Params()
+    plant_params = R4Params.load(args.plant_params) if args.plant_params else params
+    if args.controller in ("pid", "joint-pid") and (args.kffa is not None or args.kffc is not None):
+        raise InvalidParameterError(f"--kffa/--kffc set a feedforward or a model; '{args.controller}' has neither")
+    trajectory = Spiral() if args.case == "spiral" else PickAndPlace.paper()
+    if args.plant == "simplified":
+        plant = SimplifiedModel(plant_params, itot=PAPER_ITOT if args.itot is None else args.itot)
+    else:
+        if args.itot is not None:
+            raise InvalidParameterError("--itot sets the simplified plant's Itot; the closed-loop plant has none")
+        try:
+            from .closed_loop import ClosedLoopModel
+        except ImportError as exc:
+            print(f"r4pin simulate: error: the closed-loop plant is not available in this r4pin ({exc})",
+                  file=sys.stderr)
+            return 1
+        plant = ClosedLoopModel(plant_params)
+    kffc = params.kffc if args.kffc is None else args.kffc
+    kffa = params.kffa if args.kffa is None else args.kffa
+    if args.controller == "pid":
+        controller = CartesianPID(params)
+    elif args.controller == "dual-space":
+        controller = DualSpace(params, kffc=kffc, kffa=kffa)
+    elif args.controller == "joint-pid":
+        controller = JointPID(params)
+    else:  # the controller's model: the simplified one with Mtot = Kffc, Itot = Kffa
+        controller = ComputedTorque(SimplifiedModel(params, itot=kffa, mtot=kffc))
+
+    duration = trajectory.duration if args.duration is None else args.duration
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=int(round(duration / controller.sample_time)) + 1, unit="sample", unit_scale=True,
+                   desc=f"{args.case} {args.controller}", file=sys.stderr)
+    start = time.perf_counter()
+    try:
+        result = simulate(trajectory, controller, plant, duration=args.duration, substeps=args.substeps,
+                          quantization=args.quantization, noise=args.noise, delay=args.delay, seed=args.seed,
+                          progress=None if bar is None else bar.update)
+    except SimulationDivergedError as exc:
+        path = exc.result.save(args.out)
+        print(f"r4pin simulate: error: {exc}\n(the partial result, {len(exc.result)} samples, is in {path})",
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("r4pin simulate: interrupted, nothing written", file=sys.stderr)
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    path = result.save(args.out)
+    if args.window is not None:
+        window = args.window
+    elif args.case == "spiral" and result.t[-1] >= PAPER_SPIRAL_WINDOW[1]:
+        window = PAPER_SPIRAL_WINDOW
+    else:
+        window = None
+    stops = None
+    if args.case == "pick-and-place":
+        stops = [t for t in trajectory.stop_times if t <= result.t[-1] + 1e-9] or None
+    print(f"{args.case}, {controller!r} on {plant!r}: {len(result)} samples in {wall:.1f} s "
+          f"({wall / len(result) * 1e6:.0f} µs a sample); wrote {path}\n")
+    print(metrics(result, window=window, stop_times=stops).table())
     return 0
 
 
@@ -41,14 +129,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
     p.set_defaults(func=_cmd_home)
 
-    p = sub.add_parser("urdf", help="generate the URDF tree, SRDF and loop-closure file from the parameters")
-    p.add_argument("--out", help="description folder (default: the repository's urdf/r4_description)")
+    p = sub.add_parser("urdf", help="generate the URDF trees, SRDF and loop-closure files from the parameters")
+    p.add_argument("--out", help="folder for r4_description/ and r4_parallelogram_description/ "
+                   "(default: the repository's urdf/)")
     p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
     p.set_defaults(func=_cmd_urdf)
 
     p = sub.add_parser("params", help="write the default parameters as an editable TOML file")
     p.add_argument("--out", required=True, help="file to write")
     p.set_defaults(func=_cmd_params)
+
+    p = sub.add_parser("simulate", help="run a case study in closed loop at 10 kHz and print its metrics")
+    p.add_argument("--case", choices=("spiral", "pick-and-place"), default="spiral", help="case study (spec §4–5)")
+    p.add_argument("--controller", choices=_CONTROLLERS, default="dual-space", help="control law")
+    p.add_argument("--plant", choices=("simplified", "closed-loop"), default="simplified", help="plant model")
+    p.add_argument("--itot", type=float, help="Itot of the simplified plant [kg·m²] (default 0.012; Table 2: 0.0093)")
+    p.add_argument("--kffa", type=float, help="Kffa [kg·m²] of dual-space, Itot of computed-torque's model")
+    p.add_argument("--kffc", type=float, help="Kffc [kg] of dual-space, Mtot of computed-torque's model")
+    p.add_argument("--params", help="TOML parameter file of the robot and gains (default: the paper's)")
+    p.add_argument("--plant-params", help="TOML parameter file of the plant only (e.g. with leg errors)")
+    p.add_argument("--duration", type=float, help="simulated time [s] (default: the whole case)")
+    p.add_argument("--quantization", type=int, metavar="COUNTS", help="encoder counts per revolution")
+    p.add_argument("--noise", type=float, default=0.0, metavar="STD", help="encoder noise std [rad]")
+    p.add_argument("--delay", action="store_true", help="one-sample computation delay")
+    p.add_argument("--seed", type=int, help="seed of the noise generator")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per 0.1 ms sample (default 1)")
+    p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"),
+                   help="metrics window [s] (default: the paper's [10.46, 10.64] s for the spiral)")
+    p.add_argument("--out", required=True, help="result file to write (.npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._fastkin import rk4_floats
 from ._validate import as_points, same_batch
 from .description import Closure, default_closures, load_closures, tree_configuration_names, urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
@@ -564,30 +565,6 @@ def rk4_step(accel, x, v, tau, dt: float):
     k4v = accel(x + dt * k3x, v + dt * k3v, tau)
     k4x = v + dt * k3v
     return (x + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x), v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
-
-
-def rk4_floats(accel, x, v, tau, h: float):
-    """Classical RK4 of (ẋ, ẍ) = (v, accel(x, v, τ)) on 3-float sequences, τ held.
-
-    Same scheme as :func:`rk4_step`, in plain floats (the 10 kHz hot path).
-    """
-    x0, x1, x2 = x
-    v0, v1, v2 = v
-    hh = 0.5 * h
-    a0, a1, a2 = accel(x, v, tau)
-    bv0, bv1, bv2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
-    b0, b1, b2 = accel((x0 + hh * v0, x1 + hh * v1, x2 + hh * v2), (bv0, bv1, bv2), tau)
-    cv0, cv1, cv2 = v0 + hh * b0, v1 + hh * b1, v2 + hh * b2
-    c0, c1, c2 = accel((x0 + hh * bv0, x1 + hh * bv1, x2 + hh * bv2), (cv0, cv1, cv2), tau)
-    dv0, dv1, dv2 = v0 + h * c0, v1 + h * c1, v2 + h * c2
-    d0, d1, d2 = accel((x0 + h * cv0, x1 + h * cv1, x2 + h * cv2), (dv0, dv1, dv2), tau)
-    h6 = h / 6.0
-    return (
-        (x0 + h6 * (v0 + 2.0 * (bv0 + cv0) + dv0), x1 + h6 * (v1 + 2.0 * (bv1 + cv1) + dv1),
-         x2 + h6 * (v2 + 2.0 * (bv2 + cv2) + dv2)),
-        (v0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), v1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-         v2 + h6 * (a2 + 2.0 * (b2 + c2) + d2)),
-    )
 
 
 def _state(x, xdot, tau):

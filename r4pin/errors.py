@@ -14,6 +14,7 @@ __all__ = [
     "ModelFileError",
     "UnreachableError",
     "SingularityError",
+    "SimulationDivergedError",
 ]
 
 
@@ -66,3 +67,19 @@ class SingularityError(R4Error):
         super().__init__(message)
         self.kind = kind
         self.measure = measure
+
+
+class SimulationDivergedError(R4Error):
+    """A simulation stopped early: the state became non-finite, the plate left
+    the workspace or reached a singularity, or the controller returned a
+    non-finite torque.
+
+    ``result`` is the partial :class:`r4pin.SimulationResult` up to (not
+    including) sample ``sample`` at time ``time`` [s], where the run stopped.
+    """
+
+    def __init__(self, message: str, result, sample: int, time: float):
+        super().__init__(message)
+        self.result = result
+        self.sample = sample
+        self.time = time

@@ -153,7 +153,12 @@ def test_cli_writes_the_description(tmp_path, capsys):
     from r4pin.cli import main
 
     assert main(["urdf", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "urdf" / "r4.urdf").read_text() == URDF.read_text()
+    assert (tmp_path / "r4_description" / "urdf" / "r4.urdf").read_text() == URDF.read_text()
+    from r4pin.description_parallelogram import DEFAULT_PARALLELOGRAM_DIR
+
+    for name in ("urdf/r4_parallelogram.urdf", "config/closures.toml"):
+        assert (tmp_path / "r4_parallelogram_description" / name).read_text() == \
+            (DEFAULT_PARALLELOGRAM_DIR / name).read_text()
     assert "wrote" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text("arm_length = 'long'")

@@ -1,0 +1,243 @@
+"""What a simulation returns: the sampled run and how it was produced.
+
+:class:`SimulationResult` holds the arrays, :class:`SimulationMetadata`
+everything needed to reproduce them (parameters, gains, plant, controller,
+options, seed, r4pin version). Results are saved as one ``.npz`` file (the
+metadata as JSON inside it), written atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InvalidParameterError, ModelFileError, R4Error
+from .params import N_LEGS, R4Params, atomic_write_bytes
+
+__all__ = ["SimulationOptions", "SimulationMetadata", "SimulationResult"]
+
+_FORMAT = "r4pin.SimulationResult/1"
+_ARRAYS = {"t": None, "x_desired": 3, "x": 3, "xdot": 3, "q_measured": N_LEGS, "tau": N_LEGS}
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How a run was simulated (validated on construction).
+
+    Attributes:
+        duration: simulated time [s]; samples at t_k = k·Ts, 0 ≤ t_k ≤ duration.
+        sample_time: Ts [s], the controller's sample period.
+        substeps: RK4 steps per sample (the torque is held over all of them).
+        quantization: encoder counts per revolution (None: ideal encoders).
+        noise_std: standard deviation of the Gaussian noise added to each
+            joint reading [rad] (0: none).
+        delay: one-sample computation delay: Γ_k acts over [t_k+1, t_k+2),
+            zero torque over the first sample.
+        seed: seed of the noise generator (numpy ``default_rng``); drawn and
+            recorded by the simulator when noise is on and none is given.
+    """
+
+    duration: float
+    sample_time: float
+    substeps: int = 1
+    quantization: int | None = None
+    noise_std: float = 0.0
+    delay: bool = False
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        def bad(name, message):
+            raise InvalidParameterError(f"{name} {message}, got {getattr(self, name)!r}", name)
+
+        for name in ("duration", "sample_time"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                bad(name, "must be a finite number > 0 [s]")
+        if self.duration < self.sample_time:
+            bad("duration", f"must be at least one sample time ({self.sample_time} s)")
+        if not _is_int(self.substeps) or self.substeps < 1:
+            bad("substeps", "must be a whole number >= 1")
+        if self.quantization is not None and (not _is_int(self.quantization) or self.quantization < 1):
+            bad("quantization", "must be a whole number of counts per revolution >= 1, or None")
+        v = self.noise_std
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+            bad("noise_std", "must be a finite number >= 0 [rad]")
+        if not isinstance(self.delay, bool):
+            bad("delay", "must be True or False")
+        if self.seed is not None and (not _is_int(self.seed) or self.seed < 0):
+            bad("seed", "must be a whole number >= 0, or None")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class SimulationMetadata:
+    """How a result was produced.
+
+    Attributes:
+        trajectory: description (repr) of the reference trajectory.
+        controller: description (repr) of the controller, gains included.
+        gains: the controller's gains by name [SI units].
+        plant: description (repr) of the plant model.
+        plant_params: the plant's robot (with its leg errors, if any).
+        controller_params: the robot the controller believes in (None if it has none).
+        options: the simulation options, with the seed actually used.
+        status: "completed", or why and where the run stopped early.
+        version: the r4pin version that produced the run.
+    """
+
+    trajectory: str
+    controller: str
+    gains: dict[str, float]
+    plant: str
+    plant_params: R4Params
+    controller_params: R4Params | None
+    options: SimulationOptions
+    status: str = "completed"
+    version: str = field(default_factory=lambda: _version())
+
+    def to_dict(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["gains"] = {str(k): float(v) for k, v in self.gains.items()}
+        out["plant_params"] = self.plant_params.to_dict()
+        out["controller_params"] = None if self.controller_params is None else self.controller_params.to_dict()
+        out["options"] = self.options.to_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SimulationMetadata:
+        data = dict(data)
+        data["plant_params"] = R4Params.from_dict(data["plant_params"], "plant_params")
+        if data["controller_params"] is not None:
+            data["controller_params"] = R4Params.from_dict(data["controller_params"], "controller_params")
+        data["options"] = SimulationOptions(**data["options"])
+        return cls(**data)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """A sampled closed-loop run; row k is the sample instant t_k = k·Ts.
+
+    Attributes:
+        t: (N,) sample instants [s].
+        x_desired: (N, 3) reference plate position x_d(t_k) [m].
+        x: (N, 3) true plate position [m].
+        xdot: (N, 3) true plate velocity [m/s].
+        q_measured: (N, 4) joint readings the controller saw [rad]
+            (plant IK, then noise and quantisation if enabled).
+        tau: (N, 4) torque commanded at t_k after saturation [N·m]; it acts
+            over [t_k, t_k+1), or [t_k+1, t_k+2) with the delay option.
+        saturation_count: number of (sample, motor) pairs the simulator
+            clipped at ±Γmax.
+        metadata: how the run was produced.
+
+    Arrays are copied and read-only. Two results are equal when every array
+    is identical (shape, dtype and values) and the metadata are equal.
+    """
+
+    t: np.ndarray
+    x_desired: np.ndarray
+    x: np.ndarray
+    xdot: np.ndarray
+    q_measured: np.ndarray
+    tau: np.ndarray
+    saturation_count: int
+    metadata: SimulationMetadata
+
+    def __post_init__(self) -> None:
+        n = None
+        for name, width in _ARRAYS.items():
+            arr = np.array(getattr(self, name), dtype=float)
+            shape = (arr.shape[0],) if arr.ndim >= 1 else ()
+            expected = shape if width is None else shape + (width,)
+            if arr.ndim == 0 or arr.shape != expected or (n is not None and arr.shape[0] != n):
+                raise InvalidParameterError(
+                    f"{name} must have shape {('N',) if width is None else ('N', width)} with the same N "
+                    f"as t, got {arr.shape}", name)
+            n = arr.shape[0]
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if not _is_int(self.saturation_count) or self.saturation_count < 0:
+            raise InvalidParameterError(f"saturation_count must be a whole number >= 0, got "
+                                        f"{self.saturation_count!r}", "saturation_count")
+        object.__setattr__(self, "saturation_count", int(self.saturation_count))
+
+    @property
+    def error(self) -> np.ndarray:
+        """(N, 3) tracking error e = x_d − x [m] at the sample instants (spec §3)."""
+        return self.x_desired - self.x
+
+    @property
+    def completed(self) -> bool:
+        """False for the partial result of a run that stopped early."""
+        return self.metadata.status == "completed"
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, SimulationResult):
+            return NotImplemented
+        return (all(_identical(getattr(self, n), getattr(other, n)) for n in _ARRAYS)
+                and self.saturation_count == other.saturation_count and self.metadata == other.metadata)
+
+    __hash__ = None
+
+    # ------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the result to ``path`` (``.npz``, metadata as JSON inside), atomically:
+        an interrupted save leaves the previous file, or none, never a half one."""
+        path = Path(path)
+        buf = io.BytesIO()
+        arrays = {n: getattr(self, n) for n in _ARRAYS}
+        meta = json.dumps(self.metadata.to_dict(), ensure_ascii=False)
+        np.savez_compressed(buf, format=np.array(_FORMAT), metadata=np.array(meta),
+                            saturation_count=np.array(self.saturation_count, dtype=np.int64), **arrays)
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SimulationResult:
+        """Read a result written by :meth:`save`; a bad file raises ModelFileError."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "format" not in data.files or str(data["format"]) != _FORMAT:
+                    raise ModelFileError(f"{path}: not an r4pin simulation result (expected format {_FORMAT})")
+                missing = [n for n in (*_ARRAYS, "metadata", "saturation_count") if n not in data.files]
+                if missing:
+                    raise ModelFileError(f"{path}: missing {missing}")
+                arrays = {n: data[n] for n in _ARRAYS}
+                count = int(data["saturation_count"])
+                meta = json.loads(str(data["metadata"]))
+        except FileNotFoundError as exc:
+            raise ModelFileError(f"{path}: no such result file") from exc
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise ModelFileError(f"{path}: not a readable result file: {exc}") from exc
+        try:
+            return cls(saturation_count=count, metadata=SimulationMetadata.from_dict(meta), **arrays)
+        except (R4Error, TypeError, KeyError) as exc:
+            raise ModelFileError(f"{path}: malformed result: {exc}") from exc
+
+
+def _identical(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
