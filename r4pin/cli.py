@@ -7,6 +7,16 @@ import argparse
 import sys
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
 def _cmd_home(args: argparse.Namespace) -> int:
     from .home import home_table
 
@@ -41,23 +51,20 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 _CONTROLLERS = ("pid", "dual-space", "joint-pid", "computed-torque")
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    import time
-
+def _setup(args: argparse.Namespace, controller_name: str, plant_name: str):
+    """(params, trajectory, controller, plant) from the simulate/view options."""
     from .control import CartesianPID, ComputedTorque, DualSpace, JointPID
-    from .errors import InvalidParameterError, SimulationDivergedError
-    from .metrics import PAPER_SPIRAL_WINDOW, metrics
+    from .errors import InvalidParameterError
     from .params import PAPER_ITOT, R4Params
     from .simplified import SimplifiedModel
-    from .simulation import simulate
     from .trajectories import PickAndPlace, Spiral
 
     params = R4Params.load(args.params) if args.params else R4Params()
     plant_params = R4Params.load(args.plant_params) if args.plant_params else params
-    if args.controller in ("pid", "joint-pid") and (args.kffa is not None or args.kffc is not None):
-        raise InvalidParameterError(f"--kffa/--kffc set a feedforward or a model; '{args.controller}' has neither")
+    if controller_name in ("pid", "joint-pid") and (args.kffa is not None or args.kffc is not None):
+        raise InvalidParameterError(f"--kffa/--kffc set a feedforward or a model; '{controller_name}' has neither")
     trajectory = Spiral() if args.case == "spiral" else PickAndPlace.paper()
-    if args.plant == "simplified":
+    if plant_name == "simplified":
         plant = SimplifiedModel(plant_params, itot=PAPER_ITOT if args.itot is None else args.itot)
     else:
         if args.itot is not None:
@@ -65,21 +72,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         try:
             from .closed_loop import ClosedLoopModel
         except ImportError as exc:
-            print(f"r4pin simulate: error: the closed-loop plant is not available in this r4pin ({exc})",
-                  file=sys.stderr)
-            return 1
+            from .errors import R4Error
+
+            raise R4Error(f"the closed-loop plant is not available in this installation ({exc})") from exc
         plant = ClosedLoopModel(plant_params)
     kffc = params.kffc if args.kffc is None else args.kffc
     kffa = params.kffa if args.kffa is None else args.kffa
-    if args.controller == "pid":
+    if controller_name == "pid":
         controller = CartesianPID(params)
-    elif args.controller == "dual-space":
+    elif controller_name == "dual-space":
         controller = DualSpace(params, kffc=kffc, kffa=kffa)
-    elif args.controller == "joint-pid":
+    elif controller_name == "joint-pid":
         controller = JointPID(params)
     else:  # the controller's model: the simplified one with Mtot = Kffc, Itot = Kffa
         controller = ComputedTorque(SimplifiedModel(params, itot=kffa, mtot=kffc))
+    return params, trajectory, controller, plant
 
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+
+    from .errors import SimulationDivergedError
+    from .metrics import PAPER_SPIRAL_WINDOW, metrics
+    from .simulation import simulate
+
+    params, trajectory, controller, plant = _setup(args, args.controller, args.plant)
     duration = trajectory.duration if args.duration is None else args.duration
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -120,6 +137,84 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    import tempfile
+    from pathlib import Path
+
+    from .validation.report import DEFAULT_OUT, check, generate
+
+    out = Path(args.out) if args.out else (DEFAULT_OUT / "quick" if args.quick else DEFAULT_OUT)
+    progress = not args.no_progress
+    if args.check:
+        if not (out / "summary.json").exists():
+            print(f"r4pin report: error: no committed summary.json in {out} to check against", file=sys.stderr)
+            return 1
+        with tempfile.TemporaryDirectory(prefix="r4pin-report-") as scratch:
+            diffs = check(out, args.quick, scratch, progress=progress, workers=args.workers)
+        if diffs:
+            print(f"r4pin report --check: {len(diffs)} number(s) differ from {out / 'summary.json'}:", file=sys.stderr)
+            for d in diffs[:50]:
+                print(f"  {d}", file=sys.stderr)
+            return 1
+        print(f"r4pin report --check: every number of {out / 'summary.json'} reproduced")
+        return 0
+    generate(out, quick=args.quick, progress=progress, workers=args.workers)
+    print(f"wrote {out / 'report.md'}, {out / 'summary.json'} and the figures")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .simulation import simulate
+    from .viewer.player import PlaybackOptions, build_playback, export_html, serve
+    from .viewer.scene import Motion
+
+    options = PlaybackOptions(slow_motion=args.slow_motion, magnify=args.magnify, loop=not args.no_loop,
+                              frame_dt=args.frame_dt)
+    motions = []
+    if args.result:
+        from .results import SimulationResult
+
+        for path in args.result:
+            result = SimulationResult.load(path)
+            motions.append(Motion.from_result(result, label=f"{path}"))
+    else:
+        start, end = args.start, args.end
+        if args.case == "spiral" and start is None and end is None:
+            start, end = 10.3, 10.8  # around the paper's analysis window [10.46, 10.64] s
+        runs = [(args.controller, args.plant)]
+        if args.compare in _CONTROLLERS:
+            runs.append((args.compare, args.plant))
+        elif args.compare in ("simplified", "closed-loop"):
+            runs.append((args.controller, args.compare))
+        for controller_name, plant_name in runs:
+            params, trajectory, controller, plant = _setup(args, controller_name, plant_name)
+            duration = min(trajectory.duration, end) if end is not None else None
+            print(f"simulating {args.case}: {controller_name} on the {plant_name} plant ...", file=sys.stderr)
+            result = simulate(trajectory, controller, plant, duration=duration)
+            motions.append(Motion.from_result(result, label=f"{controller_name} on {plant_name}"))
+        motions = [m.window(start, end) for m in motions]
+    if len(motions) > 2:
+        print("r4pin view: error: the viewer shows one or two motions", file=sys.stderr)
+        return 2
+    playback = build_playback(motions, options=options)
+    if args.export:
+        path = export_html(playback, args.export)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no Python needed")
+        if args.serve_for is None:
+            return 0
+    if args.open:
+        playback.vis.open()
+    serve(playback, seconds=args.serve_for)
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench
+
+    print(run_bench(repeats=args.repeats, quick=args.quick))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="r4pin", description="Model, simulate and control the R4 parallel robot.")
     parser.add_argument("--version", action="store_true", help="print the r4pin version and exit")
@@ -134,6 +229,44 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: the repository's urdf/)")
     p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
     p.set_defaults(func=_cmd_urdf)
+
+    p = sub.add_parser("report", help="the validation report: model fidelity, Tables 4-5, robustness")
+    p.add_argument("--out", help="report folder (default validation/reports, or validation/reports/quick)")
+    p.add_argument("--quick", action="store_true", help="small variants of every part (under a minute)")
+    p.add_argument("--check", action="store_true",
+                   help="regenerate in a scratch folder and compare every number with the summary.json in --out")
+    p.add_argument("--workers", type=_positive_int, default=2, help="simulation processes (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("view", help="watch the R4 track in a meshcat scene (browser), or export it as HTML")
+    p.add_argument("--case", choices=("spiral", "pick-and-place"), default="pick-and-place", help="case study")
+    p.add_argument("--controller", choices=_CONTROLLERS, default="dual-space", help="control law")
+    p.add_argument("--plant", choices=("simplified", "closed-loop"), default="closed-loop", help="plant model")
+    p.add_argument("--compare", choices=_CONTROLLERS + ("simplified", "closed-loop"),
+                   help="a second robot beside the first: another controller, or the same one on another plant")
+    p.add_argument("--result", nargs="+", metavar="FILE", help="play saved results (r4pin simulate --out) instead")
+    p.add_argument("--start", type=float, help="first simulated instant shown [s]")
+    p.add_argument("--end", type=float, help="last simulated instant shown [s]")
+    p.add_argument("--slow-motion", type=float, default=20.0, help="wall seconds per simulated second (20)")
+    p.add_argument("--magnify", type=float, default=20.0, help="tracking-error magnification (20)")
+    p.add_argument("--frame-dt", type=float, default=1e-3, help="simulated time between frames [s] (1e-3)")
+    p.add_argument("--no-loop", action="store_true", help="play once")
+    p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML animation")
+    p.add_argument("--open", action="store_true", help="also open the live scene in the default browser")
+    p.add_argument("--serve-for", type=float, help="seconds to keep the live scene up (default: until Ctrl+C; "
+                   "with --export: do not serve)")
+    for name in ("--params", "--plant-params"):
+        p.add_argument(name, help="TOML parameter file")
+    p.add_argument("--itot", type=float, help="Itot of the simplified plant [kg·m²]")
+    p.add_argument("--kffa", type=float, help="Kffa [kg·m²]")
+    p.add_argument("--kffc", type=float, help="Kffc [kg]")
+    p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("bench", help="per-sample wall times against MuJoCo, one core")
+    p.add_argument("--repeats", type=_positive_int, default=5, help="repetitions, median reported (5)")
+    p.add_argument("--quick", action="store_true", help="fewer iterations")
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("params", help="write the default parameters as an editable TOML file")
     p.add_argument("--out", required=True, help="file to write")

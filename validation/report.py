@@ -1,0 +1,380 @@
+"""``r4pin report``: the validation report (report.md, PNG figures, summary.json).
+
+Three parts:
+
+1. Model fidelity: the paper's simplified model (Itot 0.012 and 0.0093)
+   against the closed-loop model (mass matrix, forward and inverse dynamics,
+   equivalent parameters, gravity's share).
+2. Paper reproduction: Tables 4 and 5 beside simulation on both plants.
+3. Robustness: the dual-space-vs-PID improvement under encoder quantisation,
+   noise, a one-sample delay and leg geometric errors.
+
+Every number of report.md is in summary.json (schema: validation/README.md).
+``--quick`` runs smaller variants of every part (used by the tests);
+``--check`` reruns and compares the numbers with the committed summary.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import r4pin
+from r4pin import PAPER_ITOT, R4Params
+from r4pin.params import atomic_write_text
+
+from . import fidelity as F
+from . import plots
+from .runs import CASES, RunSpec, run_all
+
+__all__ = ["generate", "check", "compare_summaries", "SCHEMA_VERSION", "DEFAULT_OUT"]
+
+SCHEMA_VERSION = 1
+DEFAULT_OUT = Path("validation/reports")
+
+#: The paper's real-robot results (Tables 4 and 5).
+PAPER = {
+    "spiral": {
+        "pid": {"error_peaks_mm": [-4.62, 5.33], "percent": 4.0, "rmse_mm": 3.6, "torque_peaks": [-28.0, 28.0]},
+        "dual-space": {"error_peaks_mm": [-1.55, 2.34], "percent": 1.56, "rmse_mm": 1.3,
+                       "torque_peaks": [-26.4, 26.2]},
+    },
+    "pick-and-place": {
+        "dual-space": {"xy_error_peaks_mm": [-3.21, 4.4], "xy_percent": 3.8, "z_error_peaks_mm": [-6.66, 6.27],
+                       "z_percent": 25.9, "stop_error_mm": 1.5, "torque": "smooth, far below 127 N·m"},
+    },
+    "improvement": {"peak_to_peak_percent": 60.0, "rmse_percent": 64.0},
+}
+
+_TABLE2 = R4Params().itot_table2
+_CONTROLLERS = [  # (controller, kffa, label)
+    ("pid", None, "Cartesian PID"),
+    ("dual-space", PAPER_ITOT, "dual-space, Kffa 0.012"),
+    ("dual-space", _TABLE2, "dual-space, Kffa 0.0093"),
+    ("computed-torque", PAPER_ITOT, "computed torque, simplified model (0.012)"),
+    ("computed-torque", None, "computed torque, closed-loop model"),
+]
+_PLANTS = [("closed-loop", PAPER_ITOT, "closed-loop"), ("simplified", PAPER_ITOT, "simplified (Itot 0.012)")]
+
+
+def _round(value, digits: int = 12):
+    """Round floats for summary.json (12 significant digits; NaN/inf as None)."""
+    if isinstance(value, dict):
+        return {str(k): _round(v, digits) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_round(v, digits) for v in value]
+    if isinstance(value, np.ndarray):
+        return _round(value.tolist(), digits)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if not math.isfinite(v):
+            return None
+        return float(f"{v:.{digits}g}")
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    return value
+
+
+# ---------------------------------------------------------------------------------------------- specs
+def reproduction_specs(quick: bool) -> list[RunSpec]:
+    spiral = "spiral-quick" if quick else "spiral"
+    specs = []
+    controllers = _CONTROLLERS if not quick else [c for c in _CONTROLLERS if not (c[0] == "computed-torque"
+                                                                                  and c[1] is None)]
+    for case in (spiral, "pick-and-place"):
+        for plant, itot, plant_label in _PLANTS:
+            for controller, kffa, label in controllers:
+                if case == "pick-and-place" and controller == "pid":
+                    continue  # the paper ran only dual-space on the 40 G case (safety); so do we
+                # the spiral's numbers are read in [10.46, 10.64] s: stop at 10.7 s except the headline pair
+                headline = plant == "closed-loop" and (controller == "pid" or (controller == "dual-space"
+                                                                                and kffa == PAPER_ITOT))
+                duration = None if (quick or case != "spiral" or headline) else 10.7
+                specs.append(RunSpec(case, controller, plant, plant_itot=itot, kffa=kffa, duration=duration,
+                                     label=f"{label} on {plant_label}"))
+    return specs
+
+
+#: Hardware effects of the robustness study (seeded). Leg errors: ±0.2 mm on the arm lengths.
+ROBUSTNESS = [
+    ("ideal", {}),
+    ("encoders 2^17 counts/rev", {"quantization": 2**17}),
+    ("encoder noise 2e-5 rad", {"noise": 2e-5, "seed": 11}),
+    ("one-sample delay", {"delay": True}),
+    ("leg geometric errors", {"leg_errors": (2e-4, -1e-4, 0.0, 1.5e-4)}),
+    ("all of the above", {"quantization": 2**17, "noise": 2e-5, "seed": 11, "delay": True,
+                          "leg_errors": (2e-4, -1e-4, 0.0, 1.5e-4)}),
+]
+
+
+def robustness_specs(quick: bool) -> list[RunSpec]:
+    case = "spiral-quick" if quick else "spiral"
+    plant = "simplified" if quick else "closed-loop"
+    specs = []
+    for name, opts in ROBUSTNESS:
+        for controller, kffa in (("pid", None), ("dual-space", PAPER_ITOT)):
+            specs.append(RunSpec(case, controller, plant, kffa=kffa, duration=None if quick else 10.7,
+                                 label=f"{controller} / {name}", **opts))
+    return specs
+
+
+# ---------------------------------------------------------------------------------------------- metrics
+def _case_metrics(spec: RunSpec, result) -> dict:
+    trajectory_window = CASES[spec.case]["window"]
+    stops = None
+    if spec.case == "pick-and-place":
+        stops = r4pin.PickAndPlace.paper().stop_times
+    m = r4pin.metrics(result, window=trajectory_window, stop_times=stops)
+    out = {
+        "window_s": list(m.window),
+        "samples": m.samples,
+        "error_peaks_mm": m.error_peaks.tolist(),
+        "rmse_mm": m.rmse.tolist(),
+        "rmse_norm_mm": m.rmse_norm,
+        "peak_to_peak_percent": m.peak_to_peak_percent.tolist(),
+        "reference_peak_to_peak_mm": m.reference_peak_to_peak.tolist(),
+        "torque_peaks": m.torque_peaks.tolist(),
+        "torque_range": list(m.torque_range),
+        "saturation_count": m.saturation_count,
+    }
+    if stops is not None:
+        out["xy_error_peaks_mm"] = list(m.peaks_over((0, 1)))
+        out["xy_percent"] = m.percent_over((0, 1))
+        out["stop_errors_mm"] = m.stop_errors.tolist()
+        out["max_stop_error_mm"] = m.max_stop_error
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- fidelity
+def fidelity_part(out: Path, quick: bool, progress: bool) -> dict:
+    from tqdm import tqdm
+
+    models = F.ModelSet()
+    steps = tqdm(total=6, desc="model fidelity", disable=not progress)
+    maps = F.mass_matrix_maps(models, n=9 if quick else 41)
+    steps.update()
+    acc = F.acceleration_errors(models, n=200 if quick else 4000)
+    steps.update()
+    spiral = r4pin.Spiral() if not quick else r4pin.Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
+    pp = r4pin.PickAndPlace.paper()
+    sp_window = CASES["spiral-quick" if quick else "spiral"]["window"]
+    torques = {
+        "spiral": F.torque_along(models, spiral, 1e-3 if not quick else 5e-3, window=None),
+        "pick-and-place": F.torque_along(models, pp, 1e-4 if not quick else 1e-3),
+    }
+    steps.update()
+    fit = F.fit_equivalent_parameters(models, n=60 if quick else 400, trajectories=[
+        ("pick-and-place", pp, 1e-4 if not quick else 2e-3), ("spiral", spiral, 2e-3 if not quick else 1e-2)])
+    steps.update()
+    # the tie (spec §2): dumbbell forearms reproduce the simplified model with Itot 0.0093
+    rng = np.random.default_rng(5)
+    x = F._workspace_sample(rng, 50)
+    v, tau = rng.normal(0, 2, (50, 3)), rng.normal(0, 20, (50, 4))
+    dumbbell = r4pin.ClosedLoopModel(models.params, gravity=False, forearm="dumbbell")
+    a_db = dumbbell.forward_dynamics(x, v, tau)
+    a_s = r4pin.SimplifiedModel(models.params, itot=models.params.itot_table2).forward_dynamics(x, v, tau)
+    tie = float(np.max(np.linalg.norm(a_db - a_s, axis=1) / np.linalg.norm(a_s, axis=1)))
+    steps.update()
+
+    figs = {
+        "mass_matrix_error_maps": plots.mass_matrix_error_maps(maps, out / "fidelity_mass_matrix_maps.png"),
+        "eigenvalue_profile": plots.eigenvalue_profile(maps, out / "fidelity_eigenvalues.png"),
+        "acceleration_error_cdf": plots.acceleration_error_cdf(acc, out / "fidelity_acceleration_error.png"),
+        "torque_pick_and_place": plots.torque_comparison(torques["pick-and-place"],
+                                                          "Inverse dynamics along the pick-and-place reference",
+                                                          out / "fidelity_torque_pick_and_place.png"),
+        "torque_spiral_window": plots.torque_comparison(_window(torques["spiral"], sp_window),
+                                                         "Inverse dynamics along the spiral, analysis window",
+                                                         out / "fidelity_torque_spiral.png"),
+    }
+    steps.update()
+    steps.close()
+
+    summary = {"mass_matrix": {}, "acceleration": {"n": acc["n"], "seed": acc["seed"], "max_speed": acc["max_speed"],
+                                                   "max_torque": acc["max_torque"], "models": {}},
+               "torque": {}, "fit": fit, "gravity_share": {}, "dumbbell_tie_max_relative": tie,
+               "figures": {k: v.name for k, v in figs.items()}}
+    for label, data in maps["simplified"].items():
+        per_height = {}
+        for z in maps["heights"]:
+            err = data["rel_error"][z]
+            per_height[f"{z:.2f}"] = {"mean": float(np.nanmean(err)), "min": float(np.nanmin(err)),
+                                      "max": float(np.nanmax(err))}
+        eig = np.concatenate([data["eig"][z][np.isfinite(data["eig"][z][..., 0])] for z in maps["heights"]])
+        summary["mass_matrix"][label] = {"relative_error": per_height,
+                                         "eigenvalue_range": [float(eig.min()), float(eig.max())]}
+    eig_cl = np.concatenate([maps["closed_loop_eig"][z][np.isfinite(maps["closed_loop_eig"][z][..., 0])]
+                             for z in maps["heights"]])
+    summary["mass_matrix"]["closed-loop"] = {"eigenvalue_range": [float(eig_cl.min()), float(eig_cl.max())]}
+    summary["mass_matrix"]["grid"] = {"n": len(maps["x"]), "heights": maps["heights"], "radius": 0.3}
+    for label, stats in acc["models"].items():
+        summary["acceleration"]["models"][label] = {k: s.as_dict() for k, s in stats.items()}
+    for case, tq in torques.items():
+        peak = float(np.abs(tq["closed_loop"]).max())
+        per = {"peak_closed_loop": peak, "models": {}}
+        for label, data in tq["simplified"].items():
+            d = data["difference"]
+            per["models"][label] = {"max_abs_per_motor": np.abs(d).max(axis=0).tolist(),
+                                    "rms_per_motor": np.sqrt(np.mean(d**2, axis=0)).tolist(),
+                                    "max_abs_over_peak": float(np.abs(d).max() / peak),
+                                    "null_component_max": float(np.abs(data["null_component"]).max())}
+        summary["torque"][case] = per
+        summary["gravity_share"][case] = F.gravity_share(tq)
+    return summary
+
+
+def _window(torques: dict, window) -> dict:
+    t = torques["t"]
+    keep = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+    out = {k: (v[keep] if isinstance(v, np.ndarray) else v) for k, v in torques.items() if k != "simplified"}
+    out["simplified"] = {label: {k: v[keep] for k, v in data.items()} for label, data in torques["simplified"].items()}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- generate
+def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool = True, workers: int = 2,
+             runs_dir: str | Path | None = None) -> dict:
+    """Write report.md, figures and summary.json under ``out``; return the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    fid = fidelity_part(out, quick, progress)
+    t_fid = time.perf_counter() - started
+
+    specs = reproduction_specs(quick) + robustness_specs(quick)
+    unique = list({s.key: s for s in specs}.values())
+    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
+    done = run_all(unique, runs_dir, workers=workers, progress=progress)
+    t_sim = time.perf_counter() - started - t_fid
+
+    reproduction = {}
+    for spec in reproduction_specs(quick):
+        _, result, _ = done[spec.key]
+        reproduction[spec.key] = {"spec": spec.to_dict(), "metrics": _case_metrics(spec, result),
+                                  "status": result.metadata.status}
+    robustness = {}
+    for name, _ in ROBUSTNESS:
+        row = {}
+        for spec in robustness_specs(quick):
+            if spec.label.endswith(f"/ {name}"):
+                _, result, _ = done[spec.key]
+                row[spec.controller] = {"spec": spec.to_dict(), "metrics": _case_metrics(spec, result),
+                                        "status": result.metadata.status}
+        pid, ds = row["pid"]["metrics"], row["dual-space"]["metrics"]
+        row["improvement"] = {
+            "peak_to_peak_percent": 100 * (1 - ds["peak_to_peak_percent"][0] / pid["peak_to_peak_percent"][0]),
+            "rmse_percent": 100 * (1 - ds["rmse_mm"][0] / pid["rmse_mm"][0]),
+        }
+        robustness[name] = row
+
+    figs = _reproduction_figures(out, quick, done)
+    summary = {
+        "schema": SCHEMA_VERSION,
+        "quick": quick,
+        "versions": _versions(),
+        "params": R4Params().to_dict(),
+        "paper": PAPER,
+        "fidelity": fid,
+        "reproduction": reproduction,
+        "robustness": robustness,
+        "figures": {**fid["figures"], **figs},
+    }
+    summary = _round(summary)
+    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "total_s": time.perf_counter() - started,
+              "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
+    from .markdown import render
+
+    atomic_write_text(out / "report.md", render(summary, timing))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "timing.json", json.dumps(_round(timing, 4), indent=1, sort_keys=True) + "\n")
+    return summary
+
+
+def _reproduction_figures(out: Path, quick: bool, done: dict) -> dict:
+    spiral = "spiral-quick" if quick else "spiral"
+    window = CASES[spiral]["window"]
+    figs = {}
+
+    def pick(case, controller, plant, kffa=PAPER_ITOT):
+        for spec, result, _ in done.values():
+            if (spec.case, spec.controller, spec.plant) == (case, controller, plant) and spec.kffa == (
+                    None if controller == "pid" else kffa) and not (spec.quantization or spec.noise or spec.delay
+                                                                   or any(spec.leg_errors)) and (
+                    spec.plant != "simplified" or spec.plant_itot == PAPER_ITOT):
+                return result
+        return None
+
+    for plant in ("closed-loop", "simplified"):
+        runs = {"Cartesian PID": pick(spiral, "pid", plant), "dual-space": pick(spiral, "dual-space", plant)}
+        runs = {k: v for k, v in runs.items() if v is not None}
+        if runs:
+            path = out / f"spiral_{plant}.png"
+            figs[f"spiral_{plant}"] = plots.tracking_figure(
+                runs, window, f"Spiral, {plant} plant, X axis (cf. paper Figs. 11–13)", path).name
+    pp = pick("pick-and-place", "dual-space", "closed-loop")
+    if pp is not None:
+        for axis, name in ((0, "x"), (2, "z")):
+            path = out / f"pick_and_place_{name}.png"
+            figs[f"pick_and_place_{name}"] = plots.tracking_figure(
+                {"dual-space": pp}, (0.0, float(pp.t[-1])),
+                f"Pick-and-place 40 G, closed-loop plant, {name.upper()} axis (cf. Figs. 15–17)", path, axis=axis).name
+    full = pick(spiral, "dual-space", "closed-loop")
+    if full is not None and not quick:
+        pid = pick(spiral, "pid", "closed-loop")
+        figs["spiral_full"] = plots.tracking_figure({"Cartesian PID": pid, "dual-space": full}, (0.0, 20.0),
+                                                    "Spiral, whole run, X axis (cf. Fig. 10)",
+                                                    out / "spiral_full.png").name
+    return figs
+
+
+def _versions() -> dict:
+    import pinocchio
+
+    return {"r4pin": r4pin.__version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
+            "python": platform.python_version()}
+
+
+# ---------------------------------------------------------------------------------------------- check
+def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: float = 1e-9, path: str = "") -> list:
+    """Differences between two summaries' numbers (versions ignored); [] when they agree."""
+    diffs = []
+    if isinstance(committed, dict):
+        if not isinstance(fresh, dict):
+            return [f"{path}: not a table any more"]
+        for k in committed:
+            if path == "" and k == "versions":
+                continue
+            if k not in fresh:
+                diffs.append(f"{path}/{k}: missing from the fresh run")
+            else:
+                diffs += compare_summaries(fresh[k], committed[k], rtol, atol, f"{path}/{k}")
+        for k in fresh:
+            if k not in committed and not (path == "" and k == "versions"):
+                diffs.append(f"{path}/{k}: new in the fresh run")
+        return diffs
+    if isinstance(committed, list):
+        if not isinstance(fresh, list) or len(fresh) != len(committed):
+            return [f"{path}: length or type changed"]
+        for i, (a, b) in enumerate(zip(fresh, committed, strict=True)):
+            diffs += compare_summaries(a, b, rtol, atol, f"{path}[{i}]")
+        return diffs
+    if isinstance(committed, float) or isinstance(fresh, float):
+        if committed is None or fresh is None or not math.isclose(fresh, committed, rel_tol=rtol, abs_tol=atol):
+            diffs.append(f"{path}: committed {committed}, fresh {fresh}")
+        return diffs
+    if fresh != committed:
+        diffs.append(f"{path}: committed {committed!r}, fresh {fresh!r}")
+    return diffs
+
+
+def check(committed_dir: str | Path, quick: bool, scratch: str | Path, progress: bool = True,
+          workers: int = 2) -> list:
+    """Regenerate into ``scratch`` and compare with the summary.json in ``committed_dir``."""
+    committed = json.loads((Path(committed_dir) / "summary.json").read_text())
+    fresh = generate(scratch, quick=quick, progress=progress, workers=workers)
+    return compare_summaries(fresh, committed)

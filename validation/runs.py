@@ -1,0 +1,185 @@
+"""The simulation runs of the report: what each one is, and running them in worker processes.
+
+A run is described by a :class:`RunSpec` (plain data: case, controller,
+plant, options), so it can be sent to another process, recorded in
+summary.json and rerun from there (``RunSpec.from_dict``).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import r4pin
+from r4pin import PAPER_ITOT, PickAndPlace, R4Params, SimplifiedModel, Spiral
+
+__all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all"]
+
+#: The paper's analysis window of the spiral (spec §4) [s].
+SPIRAL_WINDOW = (10.46, 10.64)
+
+#: Case studies: full and quick variants. The quick spiral reaches the full
+#: radius in 0.5 s instead of 7.5 s (same 6.5 rev/s, same 0.125 m) so that the
+#: test suite can run it; its analysis window is the same 0.18 s around the peak.
+CASES = {
+    "spiral": {"window": SPIRAL_WINDOW, "duration": 20.0},
+    "spiral-quick": {"window": (0.41, 0.59), "duration": 0.6},
+    "pick-and-place": {"window": None, "duration": None},
+}
+
+
+def make_trajectory(case: str):
+    if case == "spiral":
+        return Spiral()
+    if case == "spiral-quick":
+        return Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
+    if case == "pick-and-place":
+        return PickAndPlace.paper()
+    raise ValueError(f"unknown case {case!r}; known: {sorted(CASES)}")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One closed-loop simulation of the report.
+
+    Attributes:
+        case: key of :data:`CASES`.
+        controller: "pid", "dual-space", "computed-torque" or "joint-pid".
+        plant: "closed-loop" (gravity on) or "simplified".
+        plant_itot: Itot of a simplified plant [kg·m²].
+        kffa: Kffa of dual-space [kg·m²]; for computed-torque, the Itot of its
+            simplified model (None: its model is the closed-loop one).
+        duration: simulated time [s] (None: the whole case).
+        quantization, noise, delay, seed: simulator options (hardware effects).
+        leg_errors: plant geometric errors: arm-length errors (4,) [m].
+        label: how tables name it.
+    """
+
+    case: str
+    controller: str
+    plant: str
+    plant_itot: float = PAPER_ITOT
+    kffa: float | None = PAPER_ITOT
+    duration: float | None = None
+    quantization: int | None = None
+    noise: float = 0.0
+    delay: bool = False
+    seed: int | None = None
+    leg_errors: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, 0.0))
+    label: str = ""
+
+    @property
+    def key(self) -> str:
+        parts = [self.case, self.controller, self.plant]
+        if self.plant == "simplified":
+            parts.append(f"itot{self.plant_itot:g}")
+        if self.controller in ("dual-space", "computed-torque"):
+            parts.append("cl-model" if self.kffa is None else f"kffa{self.kffa:g}")
+        if self.quantization:
+            parts.append(f"q{self.quantization}")
+        if self.noise:
+            parts.append(f"noise{self.noise:g}")
+        if self.delay:
+            parts.append("delay")
+        if any(self.leg_errors):
+            parts.append("legerr")
+        if self.duration is not None:
+            parts.append(f"T{self.duration:g}")
+        return "_".join(parts).replace(".", "p")
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["leg_errors"] = list(self.leg_errors)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunSpec:
+        data = dict(data)
+        data["leg_errors"] = tuple(data.get("leg_errors", (0.0,) * 4))
+        return cls(**data)
+
+
+def build(spec: RunSpec):
+    """(trajectory, controller, plant) of a run."""
+    nominal = R4Params()
+    plant_params = nominal.replace(leg_arm_length_errors=tuple(spec.leg_errors)) if any(spec.leg_errors) else nominal
+    if spec.plant == "closed-loop":
+        plant = r4pin.ClosedLoopModel(plant_params, gravity=True)
+    elif spec.plant == "simplified":
+        plant = SimplifiedModel(plant_params, itot=spec.plant_itot)
+    else:
+        raise ValueError(f"unknown plant {spec.plant!r}")
+    ctl = r4pin.control
+    if spec.controller == "pid":
+        controller = ctl.CartesianPID(nominal)
+    elif spec.controller == "dual-space":
+        controller = ctl.DualSpace(nominal, kffa=spec.kffa)
+    elif spec.controller == "joint-pid":
+        controller = ctl.JointPID(nominal)
+    elif spec.controller == "computed-torque":
+        model = r4pin.ClosedLoopModel(nominal) if spec.kffa is None else SimplifiedModel(nominal, itot=spec.kffa)
+        controller = ctl.ComputedTorque(model)
+    else:
+        raise ValueError(f"unknown controller {spec.controller!r}")
+    return make_trajectory(spec.case), controller, plant
+
+
+def run_one(spec: RunSpec, out_dir: str | None = None):
+    """Simulate one run; save it (with its metadata) under out_dir if given. Returns (spec, result, seconds)."""
+    import time
+
+    trajectory, controller, plant = build(spec)
+    duration = spec.duration if spec.duration is not None else CASES[spec.case]["duration"]
+    t0 = time.perf_counter()
+    result = r4pin.simulate(trajectory, controller, plant, duration=duration, quantization=spec.quantization,
+                            noise=spec.noise, delay=spec.delay, seed=spec.seed)
+    seconds = time.perf_counter() - t0
+    if out_dir is not None:
+        result.save(Path(out_dir) / f"{spec.key}.npz")
+    return spec, result, seconds
+
+
+def _worker(args):
+    spec, out_dir = args
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return run_one(spec, out_dir)
+
+
+def run_all(specs: list[RunSpec], out_dir: Path | None, workers: int = 2, progress: bool = True) -> dict:
+    """Run every spec (longest first, ``workers`` processes); returns {key: (spec, result, seconds)}."""
+    from tqdm import tqdm
+
+    order = sorted(specs, key=lambda s: -_cost(s))
+    out = {}
+    bar = tqdm(total=len(order), desc="simulations", unit="run", disable=not progress)
+    if workers <= 1:
+        for spec in order:
+            out[spec.key] = run_one(spec, None if out_dir is None else str(out_dir))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_worker, (spec, None if out_dir is None else str(out_dir))) for spec in order]
+            for fut in as_completed(futures):
+                spec, result, seconds = fut.result()
+                out[spec.key] = (spec, result, seconds)
+                bar.update()
+    bar.close()
+    return out
+
+
+def _cost(spec: RunSpec) -> float:
+    duration = spec.duration if spec.duration is not None else (CASES[spec.case]["duration"] or 0.6)
+    per_step = 1.0 if spec.plant == "simplified" else 5.0
+    if spec.controller == "computed-torque" and spec.kffa is None:
+        per_step += 12.0
+    return duration * per_step
+
+
+def result_arrays_equal(a, b) -> bool:
+    """Two results with identical arrays (for reproducibility checks)."""
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "x_desired", "x", "xdot", "q_measured",
+                                                                      "tau"))
