@@ -249,7 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", type=float, help="first simulated instant shown [s]")
     p.add_argument("--end", type=float, help="last simulated instant shown [s]")
     p.add_argument("--slow-motion", type=float, default=20.0, help="wall seconds per simulated second (20)")
-    p.add_argument("--magnify", type=float, default=20.0, help="tracking-error magnification (20)")
+    p.add_argument("--magnify", type=float, help="tracking-error magnification (default: automatic, the largest "
+                   "error drawn 5 cm)")
     p.add_argument("--frame-dt", type=float, default=1e-3, help="simulated time between frames [s] (1e-3)")
     p.add_argument("--no-loop", action="store_true", help="play once")
     p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML animation")

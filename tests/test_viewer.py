@@ -89,10 +89,12 @@ def _screenshot(tmp_path, page):
                     reason="needs Debian's chromium (.ci/run installs it)")
 def test_exported_html_renders_in_a_real_browser(tmp_path, vis):
     assert CHROMIUM is not None, "chromium is missing: .ci/run should have installed it"
+    # a short spiral (full radius after 0.1 s), dual-space on the simplified plant, played from its result file
     traj = r4pin.Spiral(ramp_start=0.0, ramp_duration=0.2, duration=0.2)
-    t = np.arange(0, 0.2 + 1e-9, 1e-4)
-    ref = traj.sample(t).position
-    motion = Motion(t, ref, ref + 0.002 * np.sin(50 * t)[:, None], "test motion")
+    result = r4pin.simulate(traj, r4pin.DualSpace(), r4pin.SimplifiedModel(itot=0.0093))
+    path = result.save(tmp_path / "spiral.npz")
+    motion = Motion.from_result(r4pin.SimulationResult.load(path), label="dual-space")
+    assert np.abs(motion.error).max() > 1e-5  # there is an error to draw
     page = export_html(build_playback([motion], vis=vis, options=PlaybackOptions(frame_dt=2e-3)), tmp_path / "r4.html")
     text = page.read_text()
     assert "r4-readout" in text and "<script>" in text and len(text) > 100_000
@@ -109,4 +111,4 @@ def test_exported_html_renders_in_a_real_browser(tmp_path, vis):
     dom = _chromium(tmp_path, page, "--dump-dom").stdout
     for name in ("robot0", "ghost0", "visuals", "rods", "leg3_b", "plate_0", "desired", "actual"):
         assert f'class="title">{name}<' in dom, f"{name} missing from the scene tree"
-    assert "slow motion x20" in dom  # the readout ran
+    assert "slow motion x20" in dom and "errors drawn x" in dom  # the readout ran

@@ -25,6 +25,8 @@ __all__ = ["PlaybackOptions", "Playback", "build_playback", "export_html", "serv
 
 #: The robot's base hangs this high above meshcat's floor grid [m].
 BASE_HEIGHT = 0.8
+#: With automatic magnification, the largest error is drawn this large [m].
+AUTO_DRAWN_ERROR = 0.05
 #: Distance between two robots shown side by side [m].
 SIDE_BY_SIDE = 0.9
 _COLORS = ((0.85, 0.2, 0.2), (0.2, 0.45, 0.95))
@@ -37,13 +39,15 @@ class PlaybackOptions:
     Attributes:
         slow_motion: wall-clock seconds per simulated second (≥ 1).
         magnify: error magnification (≥ 1): drawn plate at x_d + magnify·(x − x_d).
+            None (default): the same factor for every robot shown, such that the
+            largest drawn error is :data:`AUTO_DRAWN_ERROR` (between 1 and 50).
         frame_dt: simulated time between animation frames [s].
         loop: repeat forever (else play once).
         ghost: draw the desired configuration as a translucent ghost.
     """
 
     slow_motion: float = 20.0
-    magnify: float = 20.0
+    magnify: float | None = None  # None: automatic
     frame_dt: float = 1e-3
     loop: bool = True
     ghost: bool = True
@@ -51,6 +55,8 @@ class PlaybackOptions:
     def __post_init__(self):
         for name, low in (("slow_motion", 1.0), ("magnify", 1.0)):
             v = getattr(self, name)
+            if v is None and name == "magnify":
+                continue
             if not (np.isfinite(v) and v >= low):
                 raise InvalidInputError(f"{name} must be a finite number >= {low}, got {v!r}")
         if not (np.isfinite(self.frame_dt) and self.frame_dt > 0):
@@ -70,6 +76,7 @@ class Playback:
     motions: list[Motion]
     options: PlaybackOptions
     readout: dict
+    magnify: float
 
     @property
     def duration(self) -> float:
@@ -111,16 +118,22 @@ def build_playback(motions: list[Motion], params: R4Params | None = None, option
     if len(motions) == 2 and (len(motions[0].t) != len(motions[1].t) or
                               np.abs(motions[0].t - motions[1].t).max() > 1e-9):
         raise InvalidInputError("two motions shown side by side must share their sample instants")
+    largest = max(float(np.max(np.linalg.norm(m.error, axis=1))) for m in motions)
+    magnify = options.magnify
+    if magnify is None:
+        magnify = float(np.clip(AUTO_DRAWN_ERROR / max(largest, 1e-12), 1.0, 50.0))
     vis = vis if vis is not None else meshcat.Visualizer()
     vis.delete()
     lift = np.array([0.0, 0.0, BASE_HEIGHT])
     offsets = [lift + np.array([0.0, SIDE_BY_SIDE * (k - (len(motions) - 1) / 2), 0.0]) for k in range(len(motions))]
-    robots, ghosts = [], []
+    robots, ghosts, drawn_all = [], [], []
     for k, (motion, off) in enumerate(zip(motions, offsets, strict=True)):
         robots.append(R4Scene(vis, params, name=f"r4/robot{k}", offset=off))
         if options.ghost:
             ghosts.append(R4Scene(vis, params, name=f"r4/ghost{k}", offset=off, color=(0.3, 0.85, 0.35, 0.25)))
-        drawn = motion.x_desired + options.magnify * (motion.x - motion.x_desired)
+        drawn = np.array([_drawable(robots[k], xd, magnify * (xa - xd))
+                          for xd, xa in zip(motion.x_desired, motion.x, strict=True)])
+        drawn_all.append(drawn)
         vis[f"r4/paths{k}/desired"].set_object(_line(motion.x_desired + off, (0.1, 0.7, 0.2)))
         vis[f"r4/paths{k}/actual"].set_object(_line(drawn + off, _COLORS[k % 2]))
         # error gauge: a bar beside the robot whose length is the current |e| (1 cm of bar per mm)
@@ -133,9 +146,10 @@ def build_playback(motions: list[Motion], params: R4Params | None = None, option
         tick = np.eye(4)
         tick[:3, 3] = [0.025, 0.0, -0.012]
         vis[f"r4/gauge{k}/scale"].set_transform(tick)  # 5 mm of error = the tick's 5 cm
+    vis["/Axes"].set_property("visible", False)
     vis["/Cameras/default"].set_transform(_camera(len(motions)))
-    far = 1.1 + 0.4 * (len(motions) - 1)
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [far, 0.3, far])
+    far = 0.8 + 0.45 * (len(motions) - 1)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [far, 0.15, far])
 
     anim = ma.Animation(default_framerate=options.fps)
     n = len(motions[0].t)
@@ -143,8 +157,7 @@ def build_playback(motions: list[Motion], params: R4Params | None = None, option
         with anim.at_frame(vis, f) as frame:
             for k, motion in enumerate(motions):
                 e = motion.x[f] - motion.x_desired[f]
-                drawn = _drawable(robots[k], motion.x_desired[f], options.magnify * e)
-                for path, T in robots[k].transforms(drawn).items():
+                for path, T in robots[k].transforms(drawn_all[k][f]).items():
                     frame[path].set_transform(T)
                 if ghosts:
                     for path, T in ghosts[k].transforms(motion.x_desired[f]).items():
@@ -158,12 +171,12 @@ def build_playback(motions: list[Motion], params: R4Params | None = None, option
     readout = {
         "fps": options.fps,
         "slow_motion": options.slow_motion,
-        "magnify": options.magnify,
+        "magnify": round(magnify, 2),
         "t": np.round(motions[0].t, 6).tolist(),
         "labels": [m.label for m in motions],
         "error_mm": [np.round(np.linalg.norm(m.error, axis=1) * 1e3, 4).tolist() for m in motions],
     }
-    return Playback(vis, motions, options, readout)
+    return Playback(vis, motions, options, readout, magnify)
 
 
 def _drawable(robot: R4Scene, x_desired: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -180,7 +193,7 @@ def _drawable(robot: R4Scene, x_desired: np.ndarray, delta: np.ndarray) -> np.nd
 
 def _camera(n: int) -> np.ndarray:
     cam = np.eye(4)
-    cam[:3, 3] = [0.0, 0.0, BASE_HEIGHT - 0.45]
+    cam[:3, 3] = [0.0, 0.0, BASE_HEIGHT - 0.35]
     return cam
 
 
@@ -232,8 +245,9 @@ def serve(playback: Playback, seconds: float | None = None, out=print) -> None:
     """
     o = playback.options
     out(f"meshcat scene: {playback.vis.url()}")
+    loop = ", looping" if o.loop else ""
     out(f"playing {', '.join(m.label or 'motion' for m in playback.motions)}: slow motion x{o.slow_motion:g} "
-        f"({playback.duration:.1f} s per play-through{', looping' if o.loop else ''}), errors drawn x{o.magnify:g}, "
+        f"({playback.duration:.1f} s per play-through{loop}), errors drawn x{playback.magnify:.3g}, "
         f"desired configuration as a green ghost; error gauge: 1 cm of bar per mm")
     for label, err in zip(playback.readout["labels"], playback.readout["error_mm"], strict=True):
         out(f"  {label or 'motion'}: |e| max {max(err):.3f} mm, mean {np.mean(err):.3f} mm over the shown window")
