@@ -136,23 +136,29 @@ def _check_variant(forearm: str) -> None:
         raise InvalidParameterError(f"forearm must be one of {FOREARM_MODELS}, got {forearm!r}", "forearm")
 
 
-def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
-    """The URDF of the R4 tree for ``params`` (see the module docstring)."""
-    params = params if params is not None else R4Params()
-    _check_variant(forearm)
+def _robot_with_base(name: str, header: str, params: R4Params) -> ET.Element:
+    """A <robot> with the shared materials and the base link (plate and motor housings, drawing only)."""
     g = leg_geometry(params)
-    robot = ET.Element("robot", name="r4")
-    robot.append(ET.Comment(" " + _HEADER.format(variant=forearm) + " "))
-    for name, rgba in (("grey", "0.6 0.6 0.65 1"), ("blue", "0.2 0.35 0.75 1"), ("orange", "0.95 0.55 0.15 1"),
-                       ("dark", "0.2 0.2 0.22 1")):
-        ET.SubElement(ET.SubElement(robot, "material", name=name), "color", rgba=rgba)
-
+    robot = ET.Element("robot", name=name)
+    robot.append(ET.Comment(" " + header + " "))
+    for material, rgba in (("grey", "0.6 0.6 0.65 1"), ("blue", "0.2 0.35 0.75 1"),
+                           ("orange", "0.95 0.55 0.15 1"), ("dark", "0.2 0.2 0.22 1")):
+        ET.SubElement(ET.SubElement(robot, "material", name=material), "color", rgba=rgba)
     base = ET.SubElement(robot, "link", name="base")
     _visual(base, "base_plate", "cylinder", {"radius": params.base_radius + 0.04, "length": 0.02},
             xyz=(0, 0, 0.06), material="dark")
     for i in range(N_LEGS):
         _visual(base, f"leg{i}_motor", "box", {"size": "0.06 0.08 0.06"}, xyz=g.shoulders[i] + (0, 0, 0.02),
                 rpy=(0, 0, params.leg_azimuths[i]), material="dark")
+    return robot
+
+
+def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
+    """The URDF of the R4 tree for ``params`` (see the module docstring)."""
+    params = params if params is not None else R4Params()
+    _check_variant(forearm)
+    g = leg_geometry(params)
+    robot = _robot_with_base("r4", _HEADER.format(variant=forearm), params)
 
     li_all, Li = g.arm_lengths, params.forearm_length
     m_arm, m_fa = params.arm_mass, params.forearm_mass

@@ -56,6 +56,7 @@ from .description import (
     _inertial,
     _joint,
     _num,
+    _robot_with_base,
     _visual,
     load_closures,
 )
@@ -100,18 +101,7 @@ def parallelogram_urdf_string(params: R4Params | None = None) -> str:
     params = params if params is not None else R4Params()
     g = leg_geometry(params)
     w, Li = params.parallelogram_width, params.forearm_length
-    robot = ET.Element("robot", name="r4_parallelogram")
-    robot.append(ET.Comment(" " + _HEADER + " "))
-    for name, rgba in (("grey", "0.6 0.6 0.65 1"), ("blue", "0.2 0.35 0.75 1"), ("orange", "0.95 0.55 0.15 1"),
-                       ("dark", "0.2 0.2 0.22 1")):
-        ET.SubElement(ET.SubElement(robot, "material", name=name), "color", rgba=rgba)
-
-    base = ET.SubElement(robot, "link", name="base")
-    _visual(base, "base_plate", "cylinder", {"radius": params.base_radius + 0.04, "length": 0.02},
-            xyz=(0, 0, 0.06), material="dark")
-    for i in range(N_LEGS):
-        _visual(base, f"leg{i}_motor", "box", {"size": "0.06 0.08 0.06"}, xyz=g.shoulders[i] + (0, 0, 0.02),
-                rpy=(0, 0, params.leg_azimuths[i]), material="dark")
+    robot = _robot_with_base("r4_parallelogram", _HEADER, params)
 
     m_arm, m_rod = params.arm_mass, params.forearm_mass / 2.0
     i_rod = m_rod * Li**2 / 12.0

@@ -74,7 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .description import FOREARM_MODELS, PLATE_THICKNESS, ROD_RADIUS, tree_configuration_names
+from .description import FOREARM_MODELS, PLATE_THICKNESS, ROD_RADIUS, _num, _vec, tree_configuration_names
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, R4Error
 from .kinematics import leg_geometry
 from .params import N_LEGS, R4Params, atomic_write_text
@@ -115,15 +115,6 @@ INTEGRATORS = ("RK4", "implicitfast", "implicit", "Euler")
 
 
 # ---------------------------------------------------------------------- XML
-def _num(v: float) -> str:
-    v = float(v)
-    if abs(v) < 1e-15:
-        v = 0.0
-    return repr(v)
-
-
-def _vec(values) -> str:
-    return " ".join(_num(v) for v in values)
 
 
 def _visual(parent: ET.Element, name: str, kind: str, rgba: str, **attrs) -> ET.Element:
