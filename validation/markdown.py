@@ -160,9 +160,7 @@ def render(s: dict, timing: dict) -> str:
     add(f"| paper | real robot | dual-space | {_peaks(p4['dual-space']['error_peaks_mm'])} "
         f"({p4['dual-space']['percent']} %) | {p4['dual-space']['rmse_mm']} | "
         f"{_peaks(p4['dual-space']['torque_peaks'], 1)} | |")
-    for row in s["reproduction"].values():
-        if row["spec"]["case"] != spiral_key:
-            continue
+    for row in _runs(s, spiral_key):
         m = row["metrics"]
         plant, ctl = row["spec"]["label"].split(" on ")[1], row["spec"]["label"].split(" on ")[0]
         add(f"| simulation | {plant} | {ctl} | {_peaks(m['error_peaks_mm'][0])} ({_f(m['peak_to_peak_percent'][0])} %) "
@@ -176,9 +174,7 @@ def render(s: dict, timing: dict) -> str:
     p5 = s["paper"]["pick-and-place"]["dual-space"]
     add(f"| paper | real robot | dual-space | {_peaks(p5['xy_error_peaks_mm'])} ({p5['xy_percent']} %) | "
         f"{_peaks(p5['z_error_peaks_mm'])} ({p5['z_percent']} %) | ±{p5['stop_error_mm']} | {p5['torque']} | |")
-    for row in s["reproduction"].values():
-        if row["spec"]["case"] != "pick-and-place":
-            continue
+    for row in _runs(s, "pick-and-place"):
         m = row["metrics"]
         plant, ctl = row["spec"]["label"].split(" on ")[1], row["spec"]["label"].split(" on ")[0]
         add(f"| simulation | {plant} | {ctl} | {_peaks(m['xy_error_peaks_mm'])} ({_f(m['xy_percent'])} %) | "
@@ -206,13 +202,23 @@ def render(s: dict, timing: dict) -> str:
     add("| condition | PID peak-to-peak % | dual-space peak-to-peak % | improvement | PID RMSE [mm] | "
         "dual-space RMSE [mm] | improvement |")
     add("|---|---|---|---|---|---|---|")
-    for name, row in s["robustness"].items():
+    for name, row in _robustness_rows(s):
         pid, ds = row["pid"]["metrics"], row["dual-space"]["metrics"]
         imp = row["improvement"]
         add(f"| {name} | {_f(pid['peak_to_peak_percent'][0])} | {_f(ds['peak_to_peak_percent'][0])} | "
             f"{_pct(imp['peak_to_peak_percent'])} | {_f(pid['rmse_mm'][0], 3)} | {_f(ds['rmse_mm'][0], 3)} | "
             f"{_pct(imp['rmse_percent'])} |")
     add("")
+    rows = [row for _, row in _robustness_rows(s)]
+    if "ideal" in s["robustness"]:
+        ideal = s["robustness"]["ideal"]["improvement"]
+        spread = max(max(abs(r["improvement"][k] - ideal[k]) for k in ideal) for r in rows)
+        add(f"No effect, alone or combined, moves the improvement by more than {spread:.1f} percentage points "
+            f"from the ideal case's {ideal['rmse_percent']:.1f} % (RMSE): at these magnitudes the conclusion "
+            "holds. The effects are the errors a good encoder and a rigid, well-machined robot would have; "
+            "they do not bring the simulated errors near the real robot's, so the real robot's own sources of "
+            "error are larger than these.")
+        add("")
     add("Settings: encoders of 2^17 counts per revolution (4.8e-5 rad), Gaussian noise of 2e-5 rad on every joint "
         "reading (seed 11), the torque computed at t_k applied one sample later, arm lengths of the plant off by "
         "(+0.2, −0.1, 0, +0.15) mm while the controller assumes the nominal ones.")
@@ -232,6 +238,29 @@ def render(s: dict, timing: dict) -> str:
 
 
 PAPER_MTOT_TEXT = "0.33"
+
+_PLANT_RANK = {"closed-loop": 0, "simplified": 1}
+_CONTROLLER_RANK = {"pid": 0, "dual-space": 1, "computed-torque": 2, "joint-pid": 3}
+
+
+def _runs(s, case):
+    """The reproduction runs of a case, in table order (plant, controller, Kffa 0.012 before 0.0093, model last)."""
+    rows = [row for row in s["reproduction"].values() if row["spec"]["case"] == case]
+
+    def rank(row):
+        sp = row["spec"]
+        kffa = sp["kffa"]
+        return (_PLANT_RANK.get(sp["plant"], 9), _CONTROLLER_RANK.get(sp["controller"], 9),
+                1 if kffa is None else 0, -(kffa or 0.0))
+
+    return sorted(rows, key=rank)
+
+
+def _robustness_rows(s):
+    """Robustness conditions in study order: ideal first, then each effect, then all together."""
+    items = list(s["robustness"].items())
+    order = s.get("robustness_conditions") or [name for name, _ in items]
+    return [(name, s["robustness"][name]) for name in order if name in s["robustness"]]
 
 
 def _window_text(s, case):

@@ -282,6 +282,7 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "fidelity": fid,
         "reproduction": reproduction,
         "robustness": robustness,
+        "robustness_conditions": [name for name, _ in ROBUSTNESS],
         "figures": {**fid["figures"], **figs},
     }
     summary = _round(summary)
