@@ -307,22 +307,26 @@ def solve_forward_kinematics(
         iterations += 1
         diff = x[..., None, :] - centres
         dist = np.linalg.norm(diff, axis=-1)
-        r = dist - Li
         jac = diff / dist[..., None]  # (..., 4, 3)
         jt = np.swapaxes(jac, -1, -2)
-        normal = jt @ jac
-        cond = np.linalg.cond(normal)
-        if np.any(~np.isfinite(cond) | (cond > 1.0 / PARALLEL_SINGULARITY_TOLERANCE**2)):
-            raise SingularityError(
-                "forward kinematics is singular: the four forearms do not fix the plate "
-                f"(condition number of the normal equations {np.max(cond):.2e})",
-                kind="parallel",
-                measure=float(1.0 / np.max(cond)),
-            )
-        step = np.linalg.solve(normal, (jt @ r[..., None]))[..., 0]
+        try:
+            step = np.linalg.solve(jt @ jac, jt @ (dist - Li)[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            break  # singular normal equations: reported by the check below
         x = x - step
-        if np.max(np.abs(step)) < tol:
+        if not np.all(np.isfinite(x)) or np.max(np.abs(step)) < tol:
             break
+    # conditioning at the solution (once, not per iteration: an SVD costs more than a step)
+    diff = x[..., None, :] - centres
+    jac = diff / np.linalg.norm(diff, axis=-1)[..., None]
+    cond = np.linalg.cond(np.swapaxes(jac, -1, -2) @ jac)
+    if np.any(~np.isfinite(cond) | (cond > 1.0 / PARALLEL_SINGULARITY_TOLERANCE**2)):
+        raise SingularityError(
+            "forward kinematics is singular: the four forearms do not fix the plate "
+            f"(condition number of the normal equations {np.max(cond):.2e})",
+            kind="parallel",
+            measure=float(1.0 / np.max(cond)),
+        )
     diff = x[..., None, :] - centres
     r = np.linalg.norm(diff, axis=-1) - Li
     return ForwardKinematicsSolution(x=x, residual=r, iterations=iterations)
