@@ -6,11 +6,24 @@ overhead is 70–400 µs a call, which would dominate a 200 000-sample run at
 10 kHz. These are the same formulas (R4-SPEC.md §1–2) for one point, on
 tuples of Python floats, without argument checks. ``tests/test_control.py``
 checks every one of them against its public counterpart.
+
+Some functions come twice: a plain one (the reference, easy to read) and a
+fused one for the hot path that does exactly the same floating-point
+operations in the same order without intermediate lists and calls
+(:meth:`PointKinematics.rows_and_normal`,
+:meth:`SimplifiedPointDynamics.mass_bias`,
+:meth:`SimplifiedPointDynamics.acceleration`); ``tests/test_fastpaths.py``
+checks that they agree bit for bit. :func:`joint_state_table` and
+:func:`ik_table` are the vectorised (NumPy, elementwise) twins of
+:meth:`PointKinematics.joint_state` and :meth:`PointKinematics.ik` for a
+whole reference at once; they agree with them to round-off.
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from .errors import SingularityError, UnreachableError
 from .kinematics import (
@@ -97,7 +110,7 @@ class PointKinematics:
     ``params`` (with its leg errors, if any).
     """
 
-    __slots__ = ("params", "_legs")
+    __slots__ = ("params", "_legs", "_hot")
 
     def __init__(self, params: R4Params):
         self.params = params
@@ -110,22 +123,28 @@ class PointKinematics:
             li, Li = float(g.arm_lengths[i]), float(g.forearm_lengths[i])
             legs.append((ux, uy, tx, ty, ox, oy, oz, li, Li))
         self._legs = tuple(legs)
+        # the same per leg plus the constant subexpressions of the hot paths, evaluated as
+        # they are written there (li·li, Li·Li, 2·li, tol·Li·li), so results are unchanged
+        self._hot = tuple(leg + (leg[7] * leg[7], leg[8] * leg[8], 2.0 * leg[7],
+                                 SERIAL_SINGULARITY_TOLERANCE * leg[8] * leg[7]) for leg in legs)
 
     # ------------------------------------------------------------------
     def ik(self, x) -> list[float]:
         """q = IK(x) [rad], elbow out (see :func:`r4pin.inverse_kinematics`)."""
         x0, x1, x2 = x
         out = []
-        for ux, uy, tx, ty, ox, oy, oz, li, Li in self._legs:
+        sqrt, atan2, acos, pi, two_pi = _sqrt, _atan2, _acos, _PI, _TWO_PI
+        for ux, uy, tx, ty, ox, oy, oz, _, _, lili, LiLi, two_li, _ in self._hot:
             px, py, c = x0 + ox, x1 + oy, x2 + oz
             a = px * ux + py * uy
             b = px * tx + py * ty
             r2 = a * a + c * c
-            k = (r2 + b * b + li * li - Li * Li) / (2.0 * li)
-            if not (r2 > 0.0 and -1.0 <= k / _sqrt(r2) <= 1.0):
+            k = (r2 + b * b + lili - LiLi) / two_li
+            ratio = k / sqrt(r2) if r2 > 0.0 else 2.0
+            if not -1.0 <= ratio <= 1.0:
                 self._unreachable(x)
-            q = -_atan2(c, a) - _acos(k / _sqrt(r2))
-            out.append((q + _PI) % _TWO_PI - _PI)
+            q = -atan2(c, a) - acos(ratio)
+            out.append((q + pi) % two_pi - pi)
         return out
 
     def _unreachable(self, x):
@@ -182,6 +201,42 @@ class PointKinematics:
             jd.append((ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * az)) / ds)
         return q, rows, jd
 
+    def rows_and_normal(self, x) -> tuple[list[Vec3], Sym3]:
+        """The rows of Jm(x) and JmᵀJm (6 numbers) in one pass: exactly
+        ``jacobian_rows(x)`` and ``normal_matrix(jacobian_rows(x))``, fused (the
+        controllers' hot path)."""
+        x0, x1, x2 = x
+        sqrt = _sqrt
+        rows = []
+        a = b = c = d = e = f = 0.0
+        for ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol in self._hot:
+            px, py, cz = x0 + ox, x1 + oy, x2 + oz
+            pa = px * ux + py * uy
+            pb = px * tx + py * ty
+            r2 = pa * pa + cz * cz
+            k = (r2 + pb * pb + lili - LiLi) / two_li
+            r = sqrt(r2)
+            cos_psi = k / r if r2 > 0.0 else 2.0
+            if not -1.0 <= cos_psi <= 1.0:
+                self._unreachable(x)
+            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
+            cos_phi, sin_phi = pa / r, cz / r
+            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
+            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
+            dx, dy, dz = px - lc * ux, py - lc * uy, cz + ls
+            ds = dx * (-ls * ux) + dy * (-ls * uy) + dz * -lc
+            if abs(ds) < tol:
+                inverse_jacobian(list(x), self.params)  # raises with the public message
+            j0, j1, j2 = dx / ds, dy / ds, dz / ds
+            rows.append((j0, j1, j2))
+            a += j0 * j0
+            b += j0 * j1
+            c += j0 * j2
+            d += j1 * j1
+            e += j1 * j2
+            f += j2 * j2
+        return rows, (a, b, c, d, e, f)
+
     def fk(self, q, guess=None, tol: float = 1e-10, max_iterations: int = 50) -> Vec3:
         """Least-squares plate position from four joint readings (Gauss–Newton).
 
@@ -191,6 +246,9 @@ class PointKinematics:
         step shorter than ``tol`` [m]: Gauss–Newton converges quadratically
         for consistent readings (and with a rate of about |residual|/Li
         otherwise), so the error left is then far below 1e-14 m.
+
+        The normal equations are solved with the adjugate of
+        :func:`inv_sym3`, inlined (same operations, same singularity test).
         """
         centres = []
         for (ux, uy, _, _, ox, oy, oz, li, Li), qi in zip(self._legs, q, strict=True):
@@ -205,11 +263,13 @@ class PointKinematics:
             x2 = sum(c[2] for c in centres) / N_LEGS - _sqrt(max(l2 - rho2, 0.25 * l2))
         else:
             x0, x1, x2 = guess
+        sqrt = _sqrt
+        limit = PARALLEL_SINGULARITY_TOLERANCE**2
         for _ in range(max_iterations):
             a = b = c = d = e = f = g0 = g1 = g2 = 0.0
             for cx, cy, cz, Li in centres:
                 jx, jy, jz = x0 - cx, x1 - cy, x2 - cz
-                dist = _sqrt(jx * jx + jy * jy + jz * jz)
+                dist = sqrt(jx * jx + jy * jy + jz * jz)
                 r = dist - Li
                 jx, jy, jz = jx / dist, jy / dist, jz / dist
                 a += jx * jx
@@ -221,7 +281,20 @@ class PointKinematics:
                 g0 += jx * r
                 g1 += jy * r
                 g2 += jz * r
-            s0, s1, s2 = sym_mul(inv_sym3((a, b, c, d, e, f)), g0, g1, g2)
+            # inv_sym3((a, b, c, d, e, f)) and sym_mul, inlined
+            A11 = d * f - e * e
+            A12 = c * e - b * f
+            A13 = b * e - c * d
+            det = a * A11 + b * A12 + c * A13
+            scale = (a + d + f) / 3.0
+            if not det > limit * scale**3:
+                inv_sym3((a, b, c, d, e, f))  # raises SingularityError
+            rdet = 1.0 / det
+            i0, i1, i2 = A11 * rdet, A12 * rdet, A13 * rdet
+            i3, i4, i5 = (a * f - c * c) * rdet, (b * c - a * e) * rdet, (a * d - b * b) * rdet
+            s0 = i0 * g0 + i1 * g1 + i2 * g2
+            s1 = i1 * g0 + i3 * g1 + i4 * g2
+            s2 = i2 * g0 + i4 * g1 + i5 * g2
             x0, x1, x2 = x0 - s0, x1 - s1, x2 - s2
             if abs(s0) < tol and abs(s1) < tol and abs(s2) < tol:
                 break
@@ -265,10 +338,183 @@ class SimplifiedPointDynamics:
         mass = (m + itot * a, itot * b, itot * c, m + itot * d, itot * e, m + itot * f)
         return mass, (itot * c0, itot * c1, itot * c2), rows, (f0, f1, f2)
 
+    def mass_bias(self, x, v) -> tuple[Sym3, Vec3]:
+        """M and c of :meth:`terms` (exactly: same operations), fused into one pass over
+        the legs: the computed-torque controller's hot path."""
+        x0, x1, x2 = x
+        v0, v1, v2 = v
+        kin = self.kin
+        sqrt = _sqrt
+        a = b = c = d = e = f = c0 = c1 = c2 = 0.0
+        for ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol in kin._hot:
+            px, py, cz = x0 + ox, x1 + oy, x2 + oz
+            pa = px * ux + py * uy
+            pb = px * tx + py * ty
+            r2 = pa * pa + cz * cz
+            k = (r2 + pb * pb + lili - LiLi) / two_li
+            r = sqrt(r2)
+            cos_psi = k / r if r2 > 0.0 else 2.0
+            if not -1.0 <= cos_psi <= 1.0:
+                kin._unreachable(x)
+            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
+            cos_phi, sin_phi = pa / r, cz / r
+            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
+            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
+            ax, ay = lc * ux, lc * uy
+            dx, dy, dz = px - ax, py - ay, cz + ls
+            sx, sy, sz = -ls * ux, -ls * uy, -lc
+            ds = dx * sx + dy * sy + dz * sz
+            if abs(ds) < tol:
+                inverse_jacobian(list(x), kin.params)  # raises with the public message
+            j0, j1, j2 = dx / ds, dy / ds, dz / ds
+            qd = j0 * v0 + j1 * v1 + j2 * v2
+            ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
+            jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
+            a += j0 * j0
+            b += j0 * j1
+            c += j0 * j2
+            d += j1 * j1
+            e += j1 * j2
+            f += j2 * j2
+            c0 += j0 * jd
+            c1 += j1 * jd
+            c2 += j2 * jd
+        itot, m = self.itot, self.mtot
+        return ((m + itot * a, itot * b, itot * c, m + itot * d, itot * e, m + itot * f),
+                (itot * c0, itot * c1, itot * c2))
+
     def acceleration(self, x, v, tau) -> Vec3:
-        """ẍ [m/s²] = M⁻¹·(Jmᵀ·Γ − c), eq. (7)."""
-        mass, (c0, c1, c2), _, (f0, f1, f2) = self.terms(x, v, tau)
-        return sym_mul(inv_sym3(mass), f0 - c0, f1 - c1, f2 - c2)
+        """ẍ [m/s²] = M⁻¹·(Jmᵀ·Γ − c), eq. (7): the plant's hot path.
+
+        Exactly ``sym_mul(inv_sym3(M), Jmᵀ·Γ − c)`` with M, c, Jmᵀ·Γ from
+        :meth:`terms` (same operations in the same order), fused into one
+        pass over the legs.
+        """
+        x0, x1, x2 = x
+        v0, v1, v2 = v
+        kin = self.kin
+        sqrt = _sqrt
+        a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
+        for (ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol), t in zip(kin._hot, tau, strict=True):
+            # PointKinematics._leg_terms
+            px, py, cz = x0 + ox, x1 + oy, x2 + oz
+            pa = px * ux + py * uy
+            pb = px * tx + py * ty
+            r2 = pa * pa + cz * cz
+            k = (r2 + pb * pb + lili - LiLi) / two_li
+            r = sqrt(r2)
+            cos_psi = k / r if r2 > 0.0 else 2.0
+            if not -1.0 <= cos_psi <= 1.0:
+                kin._unreachable(x)
+            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
+            cos_phi, sin_phi = pa / r, cz / r
+            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
+            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
+            ax, ay = lc * ux, lc * uy
+            dx, dy, dz = px - ax, py - ay, cz + ls
+            sx, sy, sz = -ls * ux, -ls * uy, -lc
+            ds = dx * sx + dy * sy + dz * sz
+            if abs(ds) < tol:
+                inverse_jacobian(list(x), kin.params)  # raises with the public message
+            # terms()
+            j0, j1, j2 = dx / ds, dy / ds, dz / ds
+            qd = j0 * v0 + j1 * v1 + j2 * v2
+            ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
+            jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
+            a += j0 * j0
+            b += j0 * j1
+            c += j0 * j2
+            d += j1 * j1
+            e += j1 * j2
+            f += j2 * j2
+            c0 += j0 * jd
+            c1 += j1 * jd
+            c2 += j2 * jd
+            f0 += j0 * t
+            f1 += j1 * t
+            f2 += j2 * t
+        itot, m = self.itot, self.mtot
+        return sym_mul(inv_sym3((m + itot * a, itot * b, itot * c, m + itot * d, itot * e, m + itot * f)),
+                       f0 - itot * c0, f1 - itot * c1, f2 - itot * c2)
+
+
+def _leg_arrays(kin: PointKinematics):
+    """The legs' constants of ``kin`` as nine (4,) arrays (ux, uy, tx, ty, ox, oy, oz, li, Li)."""
+    return [np.array(col) for col in zip(*kin._legs, strict=True)]
+
+
+def _leg_terms_table(kin: PointKinematics, x: np.ndarray):
+    """:meth:`PointKinematics._leg_terms` for (N, 3) points, elementwise: (N, 4) arrays, or None
+    if a point is out of reach or serially singular (the per-point path then raises)."""
+    ux, uy, tx, ty, ox, oy, oz, li, Li = _leg_arrays(kin)
+    x0, x1, x2 = x[:, 0:1], x[:, 1:2], x[:, 2:3]
+    px, py, c = x0 + ox, x1 + oy, x2 + oz
+    a = px * ux + py * uy
+    b = px * tx + py * ty
+    r2 = a * a + c * c
+    k = (r2 + b * b + li * li - Li * Li) / (2.0 * li)
+    with np.errstate(all="ignore"):
+        ratio = k / np.sqrt(r2)
+        if not np.all((r2 > 0.0) & (ratio >= -1.0) & (ratio <= 1.0)):
+            return None
+    r = np.sqrt(r2)
+    cos_psi = k / r
+    sin_psi = np.sqrt(1.0 - cos_psi * cos_psi)
+    cos_phi, sin_phi = a / r, c / r
+    lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
+    ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
+    ax, ay = lc * ux, lc * uy
+    dx, dy, dz = px - ax, py - ay, c + ls
+    sx, sy, sz = -ls * ux, -ls * uy, -lc
+    ds = dx * sx + dy * sy + dz * sz
+    if not np.all(np.abs(ds) >= SERIAL_SINGULARITY_TOLERANCE * Li * li):
+        return None
+    return dx, dy, dz, sx, sy, sz, ax, ay, -ls, ds
+
+
+def joint_state_table(kin: PointKinematics, x, v):
+    """:meth:`PointKinematics.joint_state` for a whole reference, vectorised.
+
+    Args:
+        x, v: (N, 3) positions [m] and velocities [m/s].
+
+    Returns:
+        (q (N, 4) [rad], Jm (N, 4, 3) [rad/m], J̇m·ẋ (N, 4) [rad/s²]), the same
+        elementwise operations as the per-point function (equal to round-off:
+        NumPy's arctan2 may differ from libm's in the last bit on some CPUs);
+        None if a point is out of reach or serially singular.
+    """
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    v = np.asarray(v, dtype=float).reshape(-1, 3)
+    terms = _leg_terms_table(kin, x)
+    if terms is None:
+        return None
+    dx, dy, dz, sx, sy, sz, ax, ay, az, ds = terms
+    v0, v1, v2 = v[:, 0:1], v[:, 1:2], v[:, 2:3]
+    qd = (dx * v0 + dy * v1 + dz * v2) / ds
+    ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
+    q = np.arctan2(-az, -sz)
+    jm = np.stack([dx / ds, dy / ds, dz / ds], axis=-1)
+    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * az)) / ds
+    return q, jm, jd
+
+
+def ik_table(kin: PointKinematics, x):
+    """:meth:`PointKinematics.ik` for (N, 3) points [m], vectorised: q (N, 4) [rad] (equal to
+    round-off), or None if a point is out of reach."""
+    ux, uy, tx, ty, ox, oy, oz, li, Li = _leg_arrays(kin)
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    px, py, c = x[:, 0:1] + ox, x[:, 1:2] + oy, x[:, 2:3] + oz
+    a = px * ux + py * uy
+    b = px * tx + py * ty
+    r2 = a * a + c * c
+    k = (r2 + b * b + li * li - Li * Li) / (2.0 * li)
+    with np.errstate(all="ignore"):
+        ratio = k / np.sqrt(r2)
+        if not np.all((r2 > 0.0) & (ratio >= -1.0) & (ratio <= 1.0)):
+            return None
+        q = -np.arctan2(c, a) - np.arccos(ratio)
+    return (q + _PI) % _TWO_PI - _PI
 
 
 def rk4_floats(accel, x, v, tau, h: float):

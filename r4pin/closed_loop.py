@@ -199,6 +199,10 @@ class _ScalarLegs:
              float(g.plate_offsets[i, 2] - g.shoulders[i, 2]), float(g.arm_lengths[i]), float(g.forearm_lengths[i]))
             for i in range(N_LEGS)
         ]
+        # for leg_major: the legs plus the constant subexpressions of __call__, evaluated as
+        # written there (li·li, Li·Li, 2·li, tol·li·Li), so the results are the same bits
+        self._hot = tuple(leg + (leg[7] * leg[7], leg[8] * leg[8], 2.0 * leg[7],
+                                 SERIAL_SINGULARITY_TOLERANCE * leg[7] * leg[8]) for leg in self.legs)
 
     def __call__(self, x, xdot):
         """(q_r, v_r): tree coordinates and rates in r4pin order, as lists of 15 floats."""
@@ -236,6 +240,49 @@ class _ScalarLegs:
             elbows += (math.atan2(-lx, -lz), t2)
             elbow_rates += ((lz * lxd - lx * lzd) / (lx * lx + lz * lz), ddt / math.cos(t2))
         return motors + elbows + [x0, x1, x2], rates + elbow_rates + [v0, v1, v2]
+
+    def leg_major(self, x, xdot):
+        """What :meth:`__call__` returns, in leg-major order: (motor, swing, tilt) of legs
+        0–3, then the plate x, y, z (Pinocchio's order for r4pin's own URDF).
+
+        The same floating-point operations as :meth:`__call__` (bit-identical
+        results), without its intermediate lists and global look-ups: this is
+        the closed-loop plant's hot path, four times per RK4 step.
+        """
+        x0, x1, x2 = x
+        v0, v1, v2 = xdot
+        sqrt, atan2, acos, asin, cos, sin = math.sqrt, math.atan2, math.acos, math.asin, math.cos, math.sin
+        q_out, v_out = [], []
+        for ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol in self._hot:
+            px, py, pz = x0 + ox, x1 + oy, x2 + oz
+            a = px * ux + py * uy
+            b = px * tx + py * ty
+            rr = a * a + pz * pz
+            ratio = (rr + b * b + lili - LiLi) / (two_li * sqrt(rr)) if rr > 0 else 2.0
+            if not -1.0 <= ratio <= 1.0:
+                self((x0, x1, x2), (v0, v1, v2))  # raises the typed error
+            q = -atan2(pz, a) - acos(ratio)
+            cq, sq = cos(q), sin(q)
+            lc, ls = li * cq, li * sq
+            # d = C − B, s = ∂B/∂q
+            dx, dy, dz = px - lc * ux, py - lc * uy, pz + ls
+            sx, sy, sz = -ls * ux, -ls * uy, -lc
+            ds = dx * sx + dy * sy + dz * sz
+            if abs(ds) < tol:
+                self((x0, x1, x2), (v0, v1, v2))  # raises the typed error
+            qd = (dx * v0 + dy * v1 + dz * v2) / ds
+            du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
+            lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz
+            t2 = asin(ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0))  # max(-1, min(1, ly))
+            ex, ey, ez = (v0 - sx * qd) / Li, (v1 - sy * qd) / Li, (v2 - sz * qd) / Li
+            ddu, ddt, ddz = ex * ux + ey * uy, ex * tx + ey * ty, ez
+            lxd = cq * ddu - sq * ddz - qd * lz
+            lzd = sq * ddu + cq * ddz + qd * lx
+            q_out += (q, atan2(-lx, -lz), t2)
+            v_out += (qd, (lz * lxd - lx * lzd) / (lx * lx + lz * lz), ddt / cos(t2))
+        q_out += (x0, x1, x2)
+        v_out += (v0, v1, v2)
+        return q_out, v_out
 
 
 class ClosedLoopModel:
@@ -306,9 +353,20 @@ class ClosedLoopModel:
         self._to_pin = [int(k) for k in np.argsort(self._idx)]
         self._motor_list = [int(k) for k in self._motor]
         self._plate_list = [int(k) for k in self._plate]
+        # Pinocchio's order is leg-major (r4pin's own URDF): the assembly can write it directly
+        self._leg_major = self._to_pin == [*(k for i in range(N_LEGS) for k in (i, 4 + 2 * i, 5 + 2 * i)), 12, 13, 14]
         #: Proximal settings for constraintDynamics: the closures are not
         #: redundant, so mu = 0 and one iteration solve the KKT system exactly.
         self.prox = pin.ProximalSettings(1e-12, 0.0, 1)
+        # for point_terms: the KKT factorisation constraintDynamics leaves in data (a reference,
+        # updated by every call), and unit loads on the plate's three joints (constraint rows first)
+        self._chol = self.data.constraint_chol
+        n_c = sum(cm.residualSize() for cm in self._cmodels)
+        self._plate_rhs = np.zeros((n_c + self.model.nv, 3))
+        for j, k in enumerate(self._plate_list):
+            self._plate_rhs[n_c + k, j] = 1.0
+        self._plate_rows = [n_c + k for k in self._plate_list]
+        self._zero_tau = np.zeros(self.model.nv)
 
     def __repr__(self) -> str:
         fr = "none" if self.friction is None else repr(self.friction)
@@ -441,19 +499,24 @@ class ClosedLoopModel:
         """ẍ for one state given as float sequences, returned as floats: the
         simulation's hot path (no validation, no numpy arithmetic). Same
         result as :meth:`forward_dynamics`."""
-        q_r, v_r = self._scalar(x, xdot)
-        order = self._to_pin
-        q = np.array([q_r[k] for k in order])
-        v = np.array([v_r[k] for k in order])
+        if self._leg_major:
+            q_p, v_p = self._scalar.leg_major(x, xdot)
+            q, v = np.array(q_p), np.array(v_p)
+        else:
+            q_r, v_r = self._scalar(x, xdot)
+            order = self._to_pin
+            q = np.array([q_r[k] for k in order])
+            v = np.array([v_r[k] for k in order])
         tau_tree = self._tau
         m0, m1, m2, m3 = self._motor_list
         if self.friction is None:
             tau_tree[m0], tau_tree[m1], tau_tree[m2], tau_tree[m3] = tau[0], tau[1], tau[2], tau[3]
         else:
             tau_tree[self._motor] = np.asarray(tau, dtype=float) - self.friction.torque(v[self._motor])
-        a = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas, self.prox)
+        a = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas,
+                                   self.prox).tolist()
         p0, p1, p2 = self._plate_list
-        ax, ay, az = float(a[p0]), float(a[p1]), float(a[p2])
+        ax, ay, az = a[p0], a[p1], a[p2]
         if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
             self._check_finite(np.array([ax, ay, az]), x)
         return ax, ay, az
@@ -500,6 +563,48 @@ class ClosedLoopModel:
         gravity = s.T @ g_t
         bias = s.T @ h - gravity
         return TaskSpaceTerms(s.T @ m_t @ s, bias, gravity, s[self._motor].copy())
+
+    def point_terms(self, x, xdot) -> tuple[tuple[float, ...], tuple[float, float, float]]:
+        """M(x) and c(x, ẋ) + g(x) for one state given as float sequences, returned as
+        floats: the hot path of :meth:`task_space_terms` (computed torque at 10 kHz; no
+        validation, friction excluded as there).
+
+        One constraint-dynamics solve at zero torque gives the free plate
+        acceleration ẍ₀ = −M⁻¹·(c + g); the KKT factorisation it leaves in
+        ``data`` then gives M⁻¹, the plate block of the constrained inverse
+        inertia (the plate response to unit forces on its joints), so
+        M = (M⁻¹)⁻¹ and c + g = −M·ẍ₀. Same quantities as
+        :meth:`task_space_terms` to round-off (the tests check 1e-12).
+
+        Returns:
+            (M as the 6 numbers (a, b, c, d, e, f) of [[a b c] [b d e] [c e f]] [kg],
+            c + g (3,) [N]).
+        """
+        if self._leg_major:
+            q_p, v_p = self._scalar.leg_major(x, xdot)
+            q, v = np.array(q_p), np.array(v_p)
+        else:
+            q_r, v_r = self._scalar(x, xdot)
+            q = np.array([q_r[k] for k in self._to_pin])
+            v = np.array([v_r[k] for k in self._to_pin])
+        a = pin.constraintDynamics(self.model, self.data, q, v, self._zero_tau, self._cmodels, self._cdatas,
+                                   self.prox).tolist()
+        p0, p1, p2 = self._plate_list
+        a0, a1, a2 = a[p0], a[p1], a[p2]
+        sol = self._chol.solve(self._plate_rhs)
+        r0, r1, r2 = self._plate_rows
+        (i0, i1, i2), (_, i3, i4), (_, _, i5) = sol[r0].tolist(), sol[r1].tolist(), sol[r2].tolist()
+        # M = (M⁻¹)⁻¹, adjugate over determinant (M⁻¹ is symmetric positive definite)
+        A11 = i3 * i5 - i4 * i4
+        A12 = i2 * i4 - i1 * i5
+        A13 = i1 * i4 - i2 * i3
+        det = i0 * A11 + i1 * A12 + i2 * A13
+        if not (det > 0.0 and math.isfinite(a0 + a1 + a2)):
+            self._check_finite(np.array([math.nan]), x)
+        r = 1.0 / det
+        m = (A11 * r, A12 * r, A13 * r, (i0 * i5 - i2 * i2) * r, (i1 * i2 - i0 * i4) * r, (i0 * i3 - i1 * i1) * r)
+        ma, mb, mc, md, me, mf = m
+        return m, (-(ma * a0 + mb * a1 + mc * a2), -(mb * a0 + md * a1 + me * a2), -(mc * a0 + me * a1 + mf * a2))
 
     def mass_matrix(self, x) -> np.ndarray:
         """Cartesian mass matrix M(x) = SᵀM_tS [kg], (3, 3) (or (..., 3, 3))."""

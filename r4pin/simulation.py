@@ -56,6 +56,9 @@ def simulate(
         trajectory: a :class:`r4pin.Trajectory` (``sample(t)`` and ``duration``).
         controller: a :class:`r4pin.control.Controller` (or anything with
             ``sample_time``, ``reset()`` and ``__call__(t, q_m, reference)``).
+            Its optional ``prepare(times, reference)`` hook is called once,
+            after ``reset()``, with all sample instants and the whole
+            reference ((N,) and (N, 3) arrays; see ``Controller.prepare``).
         plant: a dynamic model with ``forward_dynamics(x, xdot, tau)`` and
             ``params`` (:class:`r4pin.SimplifiedModel`, or the closed-loop
             model). A plain ``SimplifiedModel`` is integrated through an
@@ -133,25 +136,31 @@ def simulate(
     pos, vel, qms, taus = [], [], [], []
     saturated = 0
     controller.reset()
+    prepare = getattr(controller, "prepare", None)
+    if callable(prepare):  # the optional hook: reference-side precomputation, vectorised
+        prepare(times, TrajectorySample(ref_pos, ref_vel, ref_acc))
     done = 0
     try:
-        for k in range(n + 1):
+        ndarray, shape4, low = np.ndarray, (N_LEGS,), -limit
+        for k, t_k, ref_x, ref_v, ref_a in zip(range(n + 1), times_list, ref_pos, ref_vel, ref_acc, strict=True):
             q = kin.ik(x)
             if noise_rows is not None:
                 q = [a + b for a, b in zip(q, noise_rows[k], strict=True)]
             if step is not None:
                 q = [step * floor(a / step + 0.5) for a in q]
-            out = controller(times_list[k], np.array(q), TrajectorySample(ref_pos[k], ref_vel[k], ref_acc[k]))
-            tau = _torque_list(out)
-            if not (isfinite(tau[0]) and isfinite(tau[1]) and isfinite(tau[2]) and isfinite(tau[3])):
-                raise _Stop(f"the controller returned a non-finite torque {tau}")
-            for i, u in enumerate(tau):  # saturation motor by motor, after any feedforward
-                if u > limit:
-                    tau[i] = limit
-                    saturated += 1
-                elif u < -limit:
-                    tau[i] = -limit
-                    saturated += 1
+            out = controller(t_k, np.array(q), TrajectorySample(ref_x, ref_v, ref_a))
+            tau = out.tolist() if type(out) is ndarray and out.shape == shape4 else _torque_list(out)
+            t0, t1, t2, t3 = tau
+            if not (low <= t0 <= limit and low <= t1 <= limit and low <= t2 <= limit and low <= t3 <= limit):
+                if not (isfinite(t0) and isfinite(t1) and isfinite(t2) and isfinite(t3)):
+                    raise _Stop(f"the controller returned a non-finite torque {tau}")
+                for i, u in enumerate(tau):  # saturation motor by motor, after any feedforward
+                    if u > limit:
+                        tau[i] = limit
+                        saturated += 1
+                    elif u < -limit:
+                        tau[i] = -limit
+                        saturated += 1
             pos.append(x)
             vel.append(v)
             qms.append(q)

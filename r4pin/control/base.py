@@ -7,6 +7,12 @@ over [t_k, t_k + Ts) and saturates it at ±Γmax, motor by motor, so a
 controller never clips its own output. State such as an integral lives in
 the controller and :meth:`Controller.reset` clears it.
 
+Before a run the simulator calls the optional hook
+:meth:`Controller.prepare` with every sample instant and the whole
+reference, so that a controller can precompute what depends on the
+reference only (the built-in ones: q_d = IK(x_d) and q̈_d, vectorised); the
+torques must be the same with or without it (to round-off).
+
 A user-defined variant subclasses :class:`Controller` and writes
 :meth:`~Controller.compute`; :meth:`~Controller.measure`,
 :meth:`~Controller.joint_reference` and :meth:`~Controller.distribute` give
@@ -22,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._fastkin import PointKinematics, inv_sym3, normal_matrix, null_vector, sym_mul
+from .._fastkin import PointKinematics, inv_sym3, null_vector
 from ..errors import InvalidParameterError
 from ..params import R4Params
 from ..trajectories import TrajectorySample
@@ -93,13 +99,31 @@ class Controller(ABC):
         self.preload = float(preload)
         self._kin = PointKinematics(self.params)
         self._x_hist = ()
+        self._table = None
 
     def reset(self) -> None:
-        """Forget the state of the previous run (integrals, previous errors).
+        """Forget the state of the previous run (integrals, previous errors, a prepared reference).
 
         Subclasses that keep state extend this and call ``super().reset()``.
         """
         self._x_hist = ()  # the last two FK estimates, newest first
+        self._table = None  # a _ReferenceTable from prepare()
+
+    def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
+        """Optional hook, called by :func:`r4pin.simulate` after :meth:`reset` and before the
+        first sample, with every sample instant and the reference there.
+
+        A controller may precompute whatever depends on the reference only
+        (vectorised, once) and use it when ``compute(times[k], ·, reference
+        sample k)`` comes, in order; any other call must still be evaluated
+        the per-sample way. The torques must not depend on whether this was
+        called (beyond round-off). The default prepares nothing.
+
+        Args:
+            times: (N,) sample instants t_k [s], increasing.
+            reference: x_d, ẋ_d, ẍ_d at those instants, each (N, 3).
+        """
+        self._table = None
 
     @abstractmethod
     def compute(self, t: float, q_measured: np.ndarray, reference: TrajectorySample) -> np.ndarray:
@@ -161,12 +185,14 @@ class Controller(ABC):
             guess = hist[0] if hist else None
         x = kin.fk(qm, guess)
         self._x_hist = (x, hist[0]) if hist else (x,)
-        rows = kin.jacobian_rows(x)
-        return x, rows, inv_sym3(normal_matrix(rows))
+        rows, normal = kin.rows_and_normal(x)
+        return x, rows, inv_sym3(normal)
 
     def _distribute(self, f, rows, ninv) -> list[float]:
         """Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, plus the preload, as a list of 4 floats."""
-        w0, w1, w2 = sym_mul(ninv, *f)
+        a, b, c, d, e, g = ninv
+        f0, f1, f2 = f
+        w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e * f2, c * f0 + e * f1 + g * f2  # sym_mul
         tau = [r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in rows]
         if self.preload:
             tau = [t + self.preload * n for t, n in zip(tau, null_vector(rows), strict=True)]
@@ -175,3 +201,45 @@ class Controller(ABC):
 
 def _floats(values) -> list[float]:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+
+
+class _ReferenceTable:
+    """Per-sample rows precomputed by :meth:`Controller.prepare`, handed out in order.
+
+    ``data`` is (N, 1 + m): column 0 the sample instant, then m precomputed
+    numbers. :meth:`row` gives row k as a list of floats when called with
+    t = times[k] for the next k and a reference sample taken from the arrays
+    that were prepared (a view of the same position array); otherwise None,
+    and the caller computes the sample itself. Rows are converted to Python
+    floats a block at a time (fast, and little memory on long runs).
+    """
+
+    __slots__ = ("data", "owner", "tag", "next", "block", "start", "n")
+    _BLOCK = 1024
+
+    def __init__(self, data: np.ndarray, position: np.ndarray, tag=None):
+        self.data = data
+        self.owner = position if position.base is None else position.base
+        self.tag = tag  # what the rows were computed for (e.g. the feedforward switch)
+        self.next = 0
+        self.start = 0
+        self.block = data[: self._BLOCK].tolist()
+        self.n = len(data)
+
+    def row(self, t: float, reference) -> list[float] | None:
+        k = self.next
+        block = self.block
+        i = k - self.start
+        if i >= len(block):
+            if k >= self.n:
+                return None
+            self.start, i = k, 0
+            self.block = block = self.data[k:k + self._BLOCK].tolist()
+        row = block[i]
+        try:
+            if row[0] != t or reference.position.base is not self.owner:
+                return None
+        except AttributeError:  # not an array: not a sample of the prepared reference
+            return None
+        self.next = k + 1
+        return row

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from .._fastkin import SimplifiedPointDynamics, inv_sym3, normal_matrix, sym_mul
@@ -29,9 +31,10 @@ class ComputedTorque(Controller):
     Args:
         model: any object with ``task_space_terms(x, xdot)`` returning
             ``mass`` (3, 3), ``bias`` (3,) and ``gravity`` (3,) [kg, N] and
-            with ``params`` (the nominal robot): a :class:`SimplifiedModel`
-            now, the closed-loop model later. A plain ``SimplifiedModel`` is
-            evaluated with the float fast path (same equations).
+            with ``params`` (the nominal robot): a :class:`SimplifiedModel`,
+            a :class:`r4pin.ClosedLoopModel`, or your own. A plain
+            ``SimplifiedModel`` or ``ClosedLoopModel`` is evaluated through its
+            float fast path (same quantities, to round-off).
         kp [1/s²], ki [1/s³], kd [1/s]: acceleration-level gains. Default:
             the Table 3 gains divided by Mtot (``model.mtot`` if the model
             has one, else ``params.mtot``): Kp' = 24 242 s⁻², Ki' = 1818 s⁻³,
@@ -51,6 +54,7 @@ class ComputedTorque(Controller):
         self.ki = check_gain(p.ki / mtot if ki is None else ki, "ki")
         self.kd = check_gain(p.kd / mtot if kd is None else kd, "kd")
         self._fast = SimplifiedPointDynamics(model) if type(model) is SimplifiedModel else None
+        self._point_terms = model.point_terms if _is_closed_loop_model(model) else None
         self.reset()
 
     def reset(self) -> None:
@@ -73,10 +77,15 @@ class ComputedTorque(Controller):
     def _force(self, x, v, acc) -> list[float]:
         """M(x)·acc + c(x, v) + g(x) [N]."""
         if self._fast is not None:
-            mass, bias, _, _ = self._fast.terms(x, v)
-            return [m + b for m, b in zip(sym_mul(mass, *acc), bias, strict=True)]
-        terms = self.model.task_space_terms(np.array(x), np.array(v))
-        return (terms.mass @ np.array(acc) + terms.bias + terms.gravity).tolist()
+            mass, bias = self._fast.mass_bias(x, v)
+        elif self._point_terms is not None:  # ClosedLoopModel: M and c + g as floats
+            mass, bias = self._point_terms(x, v)
+        else:
+            terms = self.model.task_space_terms(np.array(x), np.array(v))
+            return (terms.mass @ np.array(acc) + terms.bias + terms.gravity).tolist()
+        m0, m1, m2 = sym_mul(mass, *acc)
+        b0, b1, b2 = bias
+        return [m0 + b0, m1 + b1, m2 + b2]
 
     def command(self, x, xdot, acceleration) -> np.ndarray:
         """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,): the torques that give the
@@ -89,14 +98,36 @@ class ComputedTorque(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         ts = self.sample_time
         x, rows, ninv = self._estimate(_floats(q_measured))
+        x0, x1, x2 = x
         prev_x, self._x_prev = self._x_prev, x
-        v = [0.0, 0.0, 0.0] if prev_x is None else [(a - b) / ts for a, b in zip(x, prev_x, strict=True)]
-        e = [a - b for a, b in zip(reference.position.tolist(), x, strict=True)]
-        self._integral = integral = tuple(i + ts * ei for i, ei in zip(self._integral, e, strict=True))
+        v = (0.0, 0.0, 0.0) if prev_x is None else ((x0 - prev_x[0]) / ts, (x1 - prev_x[1]) / ts,
+                                                    (x2 - prev_x[2]) / ts)
+        xd0, xd1, xd2 = reference.position.tolist()
+        e = [xd0 - x0, xd1 - x1, xd2 - x2]
+        e0, e1, e2 = e
+        i0, i1, i2 = self._integral
+        self._integral = i0, i1, i2 = i0 + ts * e0, i1 + ts * e1, i2 + ts * e2
         prev_e, self._error = self._error, e
         kp, ki = self.kp, self.ki
-        acc = [a + kp * ei + ki * s for a, ei, s in zip(reference.acceleration.tolist(), e, integral, strict=True)]
+        a0, a1, a2 = reference.acceleration.tolist()
+        acc = (a0 + kp * e0 + ki * i0, a1 + kp * e1 + ki * i1, a2 + kp * e2 + ki * i2)
         if prev_e is not None:
             kd = self.kd / ts
-            acc = [a + kd * (ei - ep) for a, ei, ep in zip(acc, e, prev_e, strict=True)]
-        return np.array(self._distribute(self._force(x, v, acc), rows, ninv))
+            acc = (acc[0] + kd * (e0 - prev_e[0]), acc[1] + kd * (e1 - prev_e[1]), acc[2] + kd * (e2 - prev_e[2]))
+        f = self._force(x, v, acc)
+        if self.preload:
+            return np.array(self._distribute(f, rows, ninv))
+        a, b, c, d, e_, g = ninv  # Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, as _distribute
+        f0, f1, f2 = f
+        w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e_ * f2, c * f0 + e_ * f1 + g * f2
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = rows
+        return np.array([r00 * w0 + r01 * w1 + r02 * w2, r10 * w0 + r11 * w1 + r12 * w2,
+                         r20 * w0 + r21 * w1 + r22 * w2, r30 * w0 + r31 * w1 + r32 * w2])
+
+
+def _is_closed_loop_model(model) -> bool:
+    """``model`` is a plain :class:`r4pin.ClosedLoopModel` (not a subclass, which may
+    override ``task_space_terms``). Checked without importing Pinocchio: a ClosedLoopModel
+    can exist only if its module is loaded."""
+    module = sys.modules.get("r4pin.closed_loop")
+    return module is not None and type(model) is module.ClosedLoopModel

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._fastkin import ik_table, joint_state_table
 from ..params import R4Params
 from ..trajectories import TrajectorySample
-from .base import Controller, _floats, check_gain
+from .base import Controller, _floats, _ReferenceTable, check_gain
 
 __all__ = ["DualSpace", "CartesianPID"]
 
@@ -77,39 +78,75 @@ class DualSpace(Controller):
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "kffc": self.kffc, "kffa": self.kffa,
                 "preload": self.preload}
 
+    def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
+        """Precompute the reference side for the whole run, vectorised: q_d = IK(x_d), ẍ_d
+        and, with feedforward, q̈_d = Jm(x_d)·ẍ_d + J̇m(x_d)·ẋ_d (same operations as the
+        per-sample path; see :meth:`Controller.prepare`)."""
+        self._table = None
+        times = np.asarray(times, dtype=float)
+        pos, vel, acc = (np.asarray(a, dtype=float) for a in reference)
+        feedforward = bool(self.kffa)
+        if feedforward:
+            state = joint_state_table(self._kin, pos, vel)
+            if state is None:  # out of reach or singular: the per-sample path raises at the right sample
+                return
+            qd, jm, jd = state
+            qdd = jm[..., 0] * acc[:, 0:1] + jm[..., 1] * acc[:, 1:2] + jm[..., 2] * acc[:, 2:3] + jd
+        else:
+            qd = ik_table(self._kin, pos)
+            if qd is None:
+                return
+            qdd = np.zeros_like(qd)
+        self._table = _ReferenceTable(np.column_stack([times, qd, acc, qdd]), reference.position, feedforward)
+
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         kin, ts = self._kin, self.sample_time
         qm = _floats(q_measured)
         _, rows, ninv = self._estimate(qm)
-        xd = reference.position.tolist()
-        ad = reference.acceleration.tolist()
-        if self.kffa:  # q_d, Jm(x_d) and J̇m(x_d)·ẋ_d from one evaluation of the legs
-            qd, rows_d, jd = kin.joint_state(xd, reference.velocity.tolist())
+        table = self._table
+        row = table.row(t, reference) if table is not None and table.tag == bool(self.kffa) else None
+        if row is not None:
+            qd, ad, qdd = row[1:5], row[5:8], row[8:12]
         else:
-            qd = kin.ik(xd)
-        g0 = g1 = g2 = 0.0  # Jmᵀ·(q_d − q_m); e = (JmᵀJm)⁻¹·that = H·(q_d − q_m)
-        for (r0, r1, r2), a, b in zip(rows, qd, qm, strict=True):
-            dq = a - b
-            g0 += r0 * dq
-            g1 += r1 * dq
-            g2 += r2 * dq
+            xd = reference.position.tolist()
+            ad = reference.acceleration.tolist()
+            if self.kffa:  # q_d, Jm(x_d) and J̇m(x_d)·ẋ_d from one evaluation of the legs
+                qd, rows_d, jd = kin.joint_state(xd, reference.velocity.tolist())
+                qdd = [r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j for (r0, r1, r2), j in zip(rows_d, jd, strict=True)]
+            else:
+                qd = kin.ik(xd)
+        # Jmᵀ·(q_d − q_m), accumulated leg by leg from 0.0; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = rows
+        qd0, qd1, qd2, qd3 = qd
+        qm0, qm1, qm2, qm3 = qm
+        dq0, dq1, dq2, dq3 = qd0 - qm0, qd1 - qm1, qd2 - qm2, qd3 - qm3
+        g0 = 0.0 + r00 * dq0 + r10 * dq1 + r20 * dq2 + r30 * dq3
+        g1 = 0.0 + r01 * dq0 + r11 * dq1 + r21 * dq2 + r31 * dq3
+        g2 = 0.0 + r02 * dq0 + r12 * dq1 + r22 * dq2 + r32 * dq3
         a, b, c, d, e_, f_ = ninv
-        e = (a * g0 + b * g1 + c * g2, b * g0 + d * g1 + e_ * g2, c * g0 + e_ * g1 + f_ * g2)
+        e0, e1, e2 = a * g0 + b * g1 + c * g2, b * g0 + d * g1 + e_ * g2, c * g0 + e_ * g1 + f_ * g2
         i0, i1, i2 = self._integral
-        i0, i1, i2 = i0 + ts * e[0], i1 + ts * e[1], i2 + ts * e[2]
+        i0, i1, i2 = i0 + ts * e0, i1 + ts * e1, i2 + ts * e2
         self._integral = (i0, i1, i2)
         prev = self._error
-        self._error = e
+        self._error = (e0, e1, e2)
         kp, ki, kffc = self.kp, self.ki, self.kffc
-        f = [kp * e[0] + ki * i0 + kffc * ad[0], kp * e[1] + ki * i1 + kffc * ad[1], kp * e[2] + ki * i2 + kffc * ad[2]]
+        ad0, ad1, ad2 = ad
+        f0, f1, f2 = kp * e0 + ki * i0 + kffc * ad0, kp * e1 + ki * i1 + kffc * ad1, kp * e2 + ki * i2 + kffc * ad2
         if prev is not None:
             kd = self.kd / ts
-            f = [f[0] + kd * (e[0] - prev[0]), f[1] + kd * (e[1] - prev[1]), f[2] + kd * (e[2] - prev[2])]
-        tau = self._distribute(f, rows, ninv)
+            p0, p1, p2 = prev
+            f0, f1, f2 = f0 + kd * (e0 - p0), f1 + kd * (e1 - p1), f2 + kd * (e2 - p2)
+        if self.preload:
+            tau = self._distribute((f0, f1, f2), rows, ninv)
+        else:  # Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, as _distribute
+            w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e_ * f2, c * f0 + e_ * f1 + f_ * f2
+            tau = [r00 * w0 + r01 * w1 + r02 * w2, r10 * w0 + r11 * w1 + r12 * w2,
+                   r20 * w0 + r21 * w1 + r22 * w2, r30 * w0 + r31 * w1 + r32 * w2]
         if self.kffa:
             kffa = self.kffa
-            tau = [ti + kffa * (r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j)
-                   for ti, (r0, r1, r2), j in zip(tau, rows_d, jd, strict=True)]
+            d0, d1, d2, d3 = qdd
+            tau = [tau[0] + kffa * d0, tau[1] + kffa * d1, tau[2] + kffa * d2, tau[3] + kffa * d3]
         return np.array(tau)
 
 

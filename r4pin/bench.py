@@ -1,0 +1,458 @@
+"""``r4pin bench``: wall time of the 10 kHz hot path, per sample (issue 7).
+
+What it measures, in one process, on one core:
+
+- **baselines**: a fixed pure-Python float workload and a fixed small NumPy
+  workload (so numbers from two machines can be compared), and the MuJoCo
+  loop below;
+- **controllers alone**, fed a recorded stretch of a run sample by sample (so
+  the FK warm start sees realistic motion): DualSpace, CartesianPID, and
+  ComputedTorque on the simplified model and on the closed-loop model;
+- **one plant step**: RK4 over Ts = 0.1 ms with the torque held, through the
+  float path :func:`r4pin.simulate` uses, on the simplified and the
+  closed-loop plant (and MuJoCo's ``mj_step``, RK4, on the exported MJCF);
+- **the whole 10 kHz loop** (controller + plant + bookkeeping), from
+  :func:`r4pin.simulate` on :data:`BENCH_SPIRAL` for :data:`BENCH_DURATION`
+  divided by its sample count; the same loop with MuJoCo as the plant (same
+  Python DualSpace, joint readings from ``qpos``, torques into ``ctrl``,
+  ``mj_step`` with RK4 at 0.1 ms), if MuJoCo is importable;
+- ratios to the MuJoCo loop and the real-time factor of the 20 s spiral
+  (200 001 samples), **extrapolated** from the measured per-sample loop time.
+
+Each number is the median over ``repeats`` repetitions, each timing many
+iterations (a whole stretch). The garbage collector stays on (as in a real
+run). Threads: BLAS/OpenMP pools are limited to one thread with
+``threadpoolctl`` if it is installed; otherwise the report shows
+``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` as found (set them to 1 before
+starting Python to be sure; the arrays here are far below the sizes at
+which OpenBLAS starts threads, Pinocchio runs these algorithms on one
+thread and MuJoCo's ``mj_step`` is single-threaded). The process is pinned
+to one CPU (``os.sched_setaffinity``, where the OS has it) for the duration.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._fastkin import rk4_floats
+from .control import CartesianPID, ComputedTorque, DualSpace
+from .params import N_LEGS, PAPER_ITOT, R4Params
+from .simplified import SimplifiedModel
+from .simulation import _point_dynamics, simulate
+from .trajectories import Spiral, TrajectorySample
+
+__all__ = ["BENCH_SPIRAL", "BENCH_DURATION", "FULL_SPIRAL_SAMPLES", "Timing", "BenchReport", "measure", "run_bench"]
+
+#: The stretch every loop is timed on: a spiral whose radius reaches the
+#: paper's 0.125 m at 0.5 s (13π rad/s, as the paper's); runs start at t = 0.
+BENCH_SPIRAL = Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
+#: Simulated time of the timed stretch [s] (2001 samples at 10 kHz).
+BENCH_DURATION = 0.2
+#: Samples of the paper's 20 s spiral at 10 kHz.
+FULL_SPIRAL_SAMPLES = 200_001
+#: Target: a controller alone, per sample [s].
+CONTROLLER_TARGET = 10e-6
+#: Target: closed-loop plant + controller loop over the MuJoCo loop.
+LOOP_RATIO_TARGET = 1.0
+#: Targets: real-time factor of the 20 s spiral on each plant.
+RTF_TARGETS = {"closed-loop": 1.0, "simplified": 5.0}
+
+_TS = 1e-4
+
+
+@dataclass(frozen=True)
+class Timing:
+    """One measured item.
+
+    Attributes:
+        name: what was timed.
+        per_item: median over the repetitions of the wall time of one
+            iteration [s] (a controller call, a plant step, a loop sample).
+        low, high: fastest and slowest repetition [s].
+        iterations: iterations per repetition.
+    """
+
+    name: str
+    per_item: float
+    low: float
+    high: float
+    iterations: int
+
+
+@dataclass(frozen=True)
+class BenchReport:
+    """All timings of one run of the benchmark, by group, plus the context.
+
+    Attributes:
+        baselines, controllers, plants, loops: the timings, in report order.
+        notes: context lines (machine, threads, stretch, sanity checks).
+        mujoco: None if MuJoCo ran, else why it did not.
+    """
+
+    baselines: tuple[Timing, ...]
+    controllers: tuple[Timing, ...]
+    plants: tuple[Timing, ...]
+    loops: tuple[Timing, ...]
+    notes: tuple[str, ...]
+    mujoco: str | None
+
+    def find(self, name: str) -> Timing | None:
+        for group in (self.baselines, self.controllers, self.plants, self.loops):
+            for t in group:
+                if t.name == name:
+                    return t
+        return None
+
+
+# ---------------------------------------------------------------------- timing
+def _time(name: str, body: Callable[[], int], repeats: int) -> Timing:
+    """Run ``body`` (which does n iterations and returns n) ``repeats`` times; median per iteration."""
+    per = []
+    n = 1
+    for _ in range(repeats):
+        start = time.perf_counter()
+        n = body()
+        per.append((time.perf_counter() - start) / n)
+    return Timing(name, statistics.median(per), min(per), max(per), n)
+
+
+@contextlib.contextmanager
+def _one_core():
+    """Pin the process to one CPU and BLAS/OpenMP pools to one thread, where possible; yields notes."""
+    notes = []
+    old_affinity = None
+    if hasattr(os, "sched_getaffinity"):
+        try:
+            old_affinity = os.sched_getaffinity(0)
+            cpu = max(old_affinity)
+            os.sched_setaffinity(0, {cpu})
+            notes.append(f"pinned to CPU {cpu} of {sorted(old_affinity)}")
+        except OSError as exc:  # pragma: no cover - depends on the OS
+            notes.append(f"could not pin to one CPU ({exc})")
+            old_affinity = None
+    else:  # pragma: no cover
+        notes.append("no os.sched_setaffinity here: not pinned to one CPU")
+    limiter = None
+    try:
+        from threadpoolctl import threadpool_limits
+
+        limiter = threadpool_limits(limits=1)
+        notes.append("BLAS/OpenMP pools limited to 1 thread (threadpoolctl)")
+    except ImportError:
+        env = ", ".join(f"{k}={os.environ.get(k, 'unset')}"
+                        for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE"))
+        notes.append(f"threadpoolctl not installed: thread pools as the environment set them ({env})")
+    try:
+        yield notes
+    finally:
+        if limiter is not None:
+            limiter.unlimit()
+        if old_affinity is not None:
+            os.sched_setaffinity(0, old_affinity)
+
+
+def _python_baseline() -> int:
+    """A fixed pure-Python float workload: 1000 iterations of 4 multiplies and 2 adds."""
+    a, b = 0.5, 0.25
+    for _ in range(1000):
+        a = a * 0.999 + b * 0.001
+        b = b * 0.998 + a * 0.002
+    return 1000
+
+
+_BASE_A = np.random.default_rng(0).normal(size=(12, 12)) + 12.0 * np.eye(12)
+_BASE_B = np.random.default_rng(1).normal(size=(12, 3))
+
+
+def _numpy_baseline() -> int:
+    """A fixed small NumPy workload: 1000 solves of a 12×12 system with 3 right-hand sides."""
+    solve, a, b = np.linalg.solve, _BASE_A, _BASE_B
+    for _ in range(1000):
+        solve(a, b)
+    return 1000
+
+
+# ---------------------------------------------------------------------- recorded inputs
+@dataclass(frozen=True)
+class _Stretch:
+    times: np.ndarray  # (N,)
+    reference: TrajectorySample  # (N, 3) each
+    q: list  # N arrays (4,), the measured joints of a DualSpace run on the simplified plant
+    samples: list  # N TrajectorySample rows
+    states: list  # N − 1 (x, ẋ, τ) float triples of that run
+
+
+def _record(params: R4Params, duration: float) -> _Stretch:
+    plant = SimplifiedModel(params, itot=PAPER_ITOT)
+    result = simulate(BENCH_SPIRAL, DualSpace(params), plant, duration=duration)
+    ref = BENCH_SPIRAL.sample(result.t)
+    samples = [TrajectorySample(ref.position[k], ref.velocity[k], ref.acceleration[k]) for k in range(len(result))]
+    q = [np.array(row) for row in result.q_measured]
+    states = [(tuple(a), tuple(b), list(c))
+              for a, b, c in zip(result.x[:-1].tolist(), result.xdot[:-1].tolist(), result.tau[:-1].tolist(),
+                                 strict=True)]
+    return _Stretch(result.t, ref, q, samples, states)
+
+
+def _controller_body(controller, stretch: _Stretch) -> Callable[[], int]:
+    times, samples, qs = stretch.times.tolist(), stretch.samples, stretch.q
+    prepare = getattr(controller, "prepare", None)
+
+    def body():
+        controller.reset()
+        if prepare is not None:
+            prepare(stretch.times, stretch.reference)
+        for t, q, ref in zip(times, qs, samples, strict=True):
+            controller(t, q, ref)
+        return len(times)
+
+    return body
+
+
+def _plant_body(plant, stretch: _Stretch) -> Callable[[], int]:
+    accel, states = _point_dynamics(plant), stretch.states
+
+    def body():
+        for x, v, tau in states:
+            rk4_floats(accel, x, v, tau, _TS)
+        return len(states)
+
+    return body
+
+
+def _loop_body(controller, plant, duration: float) -> Callable[[], int]:
+    def body():
+        return len(simulate(BENCH_SPIRAL, controller, plant, duration=duration))
+
+    return body
+
+
+class _MujocoLoop:
+    """The 10 kHz loop of :func:`r4pin.simulate` with MuJoCo's ``mj_step`` as the plant.
+
+    Readings are the motor joints' ``qpos``; torques go into ``ctrl``
+    (MuJoCo saturates them: ctrllimited ±Γmax); ``mj_step`` integrates with
+    RK4 at Ts. Positions, readings and torques are recorded as simulate does.
+    """
+
+    def __init__(self, params: R4Params):
+        from .mjcf import MujocoR4
+
+        self.robot = MujocoR4(params, timestep=_TS)
+        self.mujoco = self.robot._mj
+        self.params = params
+
+    def run(self, controller, duration: float):
+        m, d, mj = self.robot.model, self.robot.data, self.mujoco
+        n = int(round(duration / _TS))
+        times = np.arange(n + 1) * _TS
+        ref = BENCH_SPIRAL.sample(times)
+        pos, vel, acc = (np.ascontiguousarray(a) for a in ref)
+        mj.mj_resetData(m, d)
+        self.robot.set_plate_state(pos[0], np.zeros(3))
+        motors, plate, act = self.robot.qpos_index[:N_LEGS], self.robot._plate_qpos, self.robot.actuators
+        ctrl = d.ctrl
+        prepare = getattr(controller, "prepare", None)
+        controller.reset()
+        if prepare is not None:
+            prepare(times, TrajectorySample(pos, vel, acc))
+        step, qpos = mj.mj_step, d.qpos
+        xs, qs, taus = [], [], []
+        for k, t in enumerate(times.tolist()):
+            q = qpos[motors]
+            tau = controller(t, q, TrajectorySample(pos[k], vel[k], acc[k]))
+            xs.append(qpos[plate].tolist())
+            qs.append(q.tolist())
+            taus.append(tau.tolist())
+            if k == n:
+                break
+            ctrl[act] = tau
+            step(m, d)
+        return np.array(xs)
+
+
+# ---------------------------------------------------------------------- the benchmark
+def measure(repeats: int = 5, quick: bool = False, params: R4Params | None = None) -> BenchReport:
+    """Run every timing (see the module docstring) and return them.
+
+    Args:
+        repeats: repetitions of each timing (the median is reported), ≥ 1.
+        quick: time a 0.02 s stretch instead of :data:`BENCH_DURATION` (a
+            smoke test, numbers noisier).
+        params: the robot (default: the paper's).
+    """
+    from .closed_loop import ClosedLoopModel
+
+    repeats = max(1, int(repeats))
+    params = params if params is not None else R4Params()
+    duration = 0.02 if quick else BENCH_DURATION
+    with _one_core() as notes:
+        notes = list(notes)
+        notes.insert(0, f"{platform.python_implementation()} {platform.python_version()}, numpy {np.__version__}, "
+                        f"{platform.machine()}, {os.cpu_count()} CPUs")
+        stretch = _record(params, duration)
+        n = len(stretch.times)
+        sp = BENCH_SPIRAL
+        notes.append(f"stretch: Spiral(radius {sp.radius} m, ω {sp.omega:.4g} rad/s, ramp {sp.ramp_start:g}–"
+                     f"{sp.ramp_start + sp.ramp_duration:g} s), first {duration:g} s ({n} samples); "
+                     f"{repeats} repetitions each, median shown [fastest – slowest]")
+        closed = ClosedLoopModel(params)
+        simplified = SimplifiedModel(params, itot=PAPER_ITOT)
+
+        baselines = [_time("pure-Python float loop (4 multiplies, 2 adds), per iteration", _python_baseline, repeats),
+                     _time("numpy.linalg.solve 12×12 (3 rhs), per call", _numpy_baseline, repeats)]
+
+        ct_simple = ComputedTorque(SimplifiedModel(params, itot=params.kffa, mtot=params.kffc))
+        ct_closed = ComputedTorque(closed)
+        controllers = []
+        for name, c in (("DualSpace (Table 3 gains, Kffc = Mtot, Kffa = Itot)", DualSpace(params)),
+                        ("CartesianPID", CartesianPID(params)),
+                        ("ComputedTorque on the simplified model", ct_simple),
+                        ("ComputedTorque on ClosedLoopModel", ct_closed)):
+            controllers.append(_time(name, _controller_body(c, stretch), repeats))
+
+        plants = [_time("simplified plant: RK4 step (float path)", _plant_body(simplified, stretch), repeats),
+                  _time("closed-loop plant: RK4 step (float path)", _plant_body(closed, stretch), repeats)]
+
+        def public_step():
+            for x, v, tau in stretch.states:
+                closed.step(np.array(x), np.array(v), np.array(tau), _TS)
+            return len(stretch.states)
+
+        plants.append(_time("closed-loop plant: ClosedLoopModel.step (numpy in/out)", public_step, repeats))
+
+        loops = [_time("loop: DualSpace + simplified plant", _loop_body(DualSpace(params), simplified, duration),
+                       repeats),
+                 _time("loop: DualSpace + closed-loop plant", _loop_body(DualSpace(params), closed, duration),
+                       repeats),
+                 _time("loop: ComputedTorque(closed-loop) + closed-loop plant",
+                       _loop_body(ComputedTorque(closed), closed, duration), repeats)]
+
+        mujoco_note = None
+        try:
+            mj_loop = _MujocoLoop(params)
+        except ImportError as exc:
+            mujoco_note = f"MuJoCo not available ({exc}): no MuJoCo baseline"
+        if mujoco_note is None:
+            robot, mj = mj_loop.robot, mj_loop.mujoco
+
+            def mj_step_body():
+                mj.mj_resetData(robot.model, robot.data)
+                robot.set_plate_state(stretch.reference.position[0], np.zeros(3))
+                ctrl, act, step, m, d = robot.data.ctrl, robot.actuators, mj.mj_step, robot.model, robot.data
+                for _, _, tau in stretch.states:
+                    ctrl[act] = tau
+                    step(m, d)
+                return len(stretch.states)
+
+            plants.append(_time("MuJoCo mj_step (RK4, exported MJCF)", mj_step_body, repeats))
+            dual = DualSpace(params)
+
+            def mj_loop_body():
+                return len(mj_loop.run(dual, duration))
+
+            loops.append(_time("loop: DualSpace + MuJoCo mj_step", mj_loop_body, repeats))
+            x_mj = mj_loop.run(DualSpace(params), duration)
+            x_cl = simulate(BENCH_SPIRAL, DualSpace(params), closed, duration=duration).x
+            notes.append(f"sanity: MuJoCo loop vs closed-loop plant, same controller: max |x| difference "
+                         f"{np.max(np.abs(x_mj - x_cl)) * 1e9:.1f} nm over the stretch")
+    return BenchReport(tuple(baselines), tuple(controllers), tuple(plants), tuple(loops), tuple(notes), mujoco_note)
+
+
+# ---------------------------------------------------------------------- the report
+def _us(seconds: float) -> str:
+    return f"{seconds * 1e6:9.2f} µs"
+
+
+def _line(t: Timing, target: str = "") -> str:
+    spread = f"[{t.low * 1e6:.2f} – {t.high * 1e6:.2f}]"
+    return f"  {t.name:<58s} {_us(t.per_item)} {spread:<19s} {target}".rstrip()
+
+
+def _verdict(value: float, limit: float, unit: str, higher_is_better: bool = False) -> str:
+    """'met' or 'MISSED by …' for value against limit."""
+    ok = value >= limit if higher_is_better else value <= limit
+    if ok:
+        return "met"
+    if higher_is_better:
+        return f"MISSED by {limit - value:.3g}{unit} ({limit / value:.2f}× short)"
+    return f"MISSED by {value - limit:.3g}{unit} ({value / limit:.2f}× over)"
+
+
+def format_report(report: BenchReport) -> str:
+    """The text ``r4pin bench`` prints."""
+    out = ["r4pin bench: wall time per sample of the 10 kHz hot path (Ts = 0.1 ms)", ""]
+    out += [f"  {n}" for n in report.notes]
+    if report.mujoco:
+        out.append(f"  {report.mujoco}")
+    out += ["", "baselines (same process):"]
+    out += [_line(t) for t in report.baselines]
+    out += ["", f"controllers alone, per sample (target ≤ {CONTROLLER_TARGET * 1e6:g} µs):"]
+    for t in report.controllers:
+        out.append(_line(t, f"target: {_verdict(t.per_item * 1e6, CONTROLLER_TARGET * 1e6, ' µs')}"))
+    out += ["", "plants, one RK4 step over Ts with the torque held:"]
+    mj_step = report.find("MuJoCo mj_step (RK4, exported MJCF)")
+    for t in report.plants:
+        extra = ""
+        if mj_step is not None and t is not mj_step:
+            extra = f"{t.per_item / mj_step.per_item:5.2f}× mj_step"
+        out.append(_line(t, extra))
+    out += ["", "whole loop (controller + plant + bookkeeping), per sample:"]
+    mj_loop = report.find("loop: DualSpace + MuJoCo mj_step")
+    for t in report.loops:
+        extra = ""
+        if mj_loop is not None and t is not mj_loop:
+            extra = f"{t.per_item / mj_loop.per_item:5.2f}× MuJoCo loop"
+        out.append(_line(t, extra))
+    out += ["", "targets:"]
+    for t in report.controllers:
+        out.append(f"  controller ≤ {CONTROLLER_TARGET * 1e6:g} µs, {t.name}: {t.per_item * 1e6:.2f} µs, "
+                   f"{_verdict(t.per_item * 1e6, CONTROLLER_TARGET * 1e6, ' µs')}")
+    cl_loop = report.find("loop: DualSpace + closed-loop plant")
+    if mj_loop is not None and cl_loop is not None:
+        ratio = cl_loop.per_item / mj_loop.per_item
+        out.append(f"  closed-loop plant + DualSpace loop / MuJoCo loop ≤ {LOOP_RATIO_TARGET:g}: {ratio:.2f}, "
+                   f"{_verdict(ratio, LOOP_RATIO_TARGET, '')}")
+    else:
+        out.append("  closed-loop loop / MuJoCo loop: not measured (no MuJoCo)")
+    for plant, target in RTF_TARGETS.items():
+        t = report.find(f"loop: DualSpace + {plant} plant")
+        if t is None:
+            continue
+        wall = t.per_item * FULL_SPIRAL_SAMPLES
+        rtf = 20.0 / wall
+        out.append(f"  20 s spiral on the {plant} plant ≥ {target:g}× real time: {rtf:.2f}× "
+                   f"({wall:.1f} s wall, extrapolated from the per-sample loop time × {FULL_SPIRAL_SAMPLES}), "
+                   f"{_verdict(rtf, target, '×', higher_is_better=True)}")
+    if mj_loop is not None:
+        wall = mj_loop.per_item * FULL_SPIRAL_SAMPLES
+        out.append(f"  (MuJoCo loop, for comparison: {20.0 / wall:.2f}× real time, {wall:.1f} s wall, extrapolated)")
+    return "\n".join(out)
+
+
+def run_bench(repeats: int = 5, quick: bool = False) -> str:
+    """Run the benchmark and return its report (the text ``r4pin bench`` prints).
+
+    Args:
+        repeats: repetitions of each timing; the median is reported.
+        quick: a short stretch (0.02 s) for a smoke test.
+    """
+    return format_report(measure(repeats, quick))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    print(run_bench(args.repeats, args.quick))
