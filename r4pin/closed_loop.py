@@ -340,7 +340,7 @@ class ClosedLoopModel:
         self._dependent = self._idx[:-3]
         self.model.armature[self._motor] = self.params.actuator_inertia
         self.data = self.model.createData()
-        self._cmodels, self._frames = _constraints(self.model, self._closures, source)
+        self._cmodels, self._frames = point_closures(self.model, self._closures, source)
         self._cdatas = pin.StdVec_RigidConstraintData()
         for cm in self._cmodels:
             self._cdatas.append(cm.createData())
@@ -698,7 +698,14 @@ def _build_model(text: str, source: str) -> pin.Model:
     return model
 
 
-def _constraints(model: pin.Model, closures: list[Closure], source: str):
+def point_closures(model: pin.Model, closures: list[Closure], source: str, expected: int = N_LEGS,
+                   what: str = "the R4"):
+    """Pinocchio 3-D point constraints (LOCAL) for frame-pair closures, and the frame id pairs.
+
+    Raises ModelFileError if a frame is missing or the count is not ``expected``.
+    """
+    if len(closures) != expected:
+        raise ModelFileError(f"{source}: {what} has {expected} loop closures, the file declares {len(closures)}")
     cmodels = pin.StdVec_RigidConstraintModel()
     frames = []
     for c in closures:
@@ -713,6 +720,4 @@ def _constraints(model: pin.Model, closures: list[Closure], source: str):
         cm.name = c.name
         cmodels.append(cm)
         frames.append(tuple(ids))
-    if len(closures) != N_LEGS:
-        raise ModelFileError(f"{source}: the R4 has {N_LEGS} loop closures, the file declares {len(closures)}")
     return cmodels, frames

@@ -72,8 +72,8 @@ import numpy as np
 import pinocchio as pin
 
 from ._validate import as_points
-from .closed_loop import _ScalarLegs, _state, assemble_tree, rk4_step
-from .description import Closure, load_closures
+from .closed_loop import _ScalarLegs, _state, assemble_tree, point_closures, rk4_step
+from .description import load_closures
 from .description_parallelogram import PLATE_JOINT, SIDES, parallelogram_closures, parallelogram_urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
 from .params import N_LEGS, R4Params
@@ -301,7 +301,8 @@ class ParallelogramModel:
         self._plate_v = np.arange(m.idx_vs[plate], m.idx_vs[plate] + 6)
         self.model.armature[self._motor] = self.params.actuator_inertia
         self.data = m.createData()
-        self._cmodels, self._frames = _constraints(m, self._closures, source)
+        self._cmodels, self._frames = point_closures(m, self._closures, source, _N_CLOSURES,
+                                                    "the parallelogram model")
         self._cdatas = pin.StdVec_RigidConstraintData()
         for cm in self._cmodels:
             self._cdatas.append(cm.createData())
@@ -579,22 +580,3 @@ def _build_model(text: str, source: str) -> pin.Model:
     return model
 
 
-def _constraints(model: pin.Model, closures: list[Closure], source: str):
-    if len(closures) != _N_CLOSURES:
-        raise ModelFileError(f"{source}: the parallelogram model has {_N_CLOSURES} loop closures, "
-                             f"the file declares {len(closures)}")
-    cmodels = pin.StdVec_RigidConstraintModel()
-    frames = []
-    for c in closures:
-        ids = []
-        for name in (c.frame1, c.frame2):
-            if not model.existFrame(name):
-                raise ModelFileError(f"{source}: closure {c.name!r} names frame {name!r}, which the URDF lacks")
-            ids.append(model.getFrameId(name))
-        f1, f2 = (model.frames[i] for i in ids)
-        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, f1.parentJoint, f1.placement,
-                                      f2.parentJoint, f2.placement, pin.ReferenceFrame.LOCAL)
-        cm.name = c.name
-        cmodels.append(cm)
-        frames.append(tuple(ids))
-    return cmodels, frames
