@@ -422,27 +422,11 @@ class ClosedLoopModel:
 
     def constraint_jacobian(self, q_tree) -> np.ndarray:
         """J (12×15): d/dt (tip_i − anchor_i) = J·v, base-frame components."""
-        pin.computeJointJacobians(self.model, self.data, q_tree)
-        pin.updateFramePlacements(self.model, self.data)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        rows = []
-        for a, b in self._frames:
-            ja = pin.getFrameJacobian(self.model, self.data, a, lwa)[:3]
-            jb = pin.getFrameJacobian(self.model, self.data, b, lwa)[:3]
-            rows.append(ja - jb)
-        return np.vstack(rows)
+        return closure_jacobian(self.model, self.data, self._frames, q_tree)
 
     def constraint_drift(self, q_tree, v_tree) -> np.ndarray:
         """γ (12,): the closures' relative acceleration at zero joint acceleration (J·a + γ = 0)."""
-        pin.forwardKinematics(self.model, self.data, q_tree, v_tree, np.zeros(self.model.nv))
-        pin.updateFramePlacements(self.model, self.data)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = []
-        for a, b in self._frames:
-            aa = pin.getFrameClassicalAcceleration(self.model, self.data, a, lwa).linear
-            ab = pin.getFrameClassicalAcceleration(self.model, self.data, b, lwa).linear
-            out.append(aa - ab)
-        return np.concatenate(out)
+        return closure_drift(self.model, self.data, self._frames, q_tree, v_tree)
 
     def _tree_mass(self, q_tree) -> np.ndarray:
         m = pin.crba(self.model, self.data, q_tree)
@@ -696,6 +680,24 @@ def _build_model(text: str, source: str) -> pin.Model:
     if model.nv != 15:
         raise ModelFileError(f"{source}: expected 15 joints' worth of DoF, got nv = {model.nv}")
     return model
+
+
+def closure_jacobian(model: pin.Model, data: pin.Data, frames, q_tree) -> np.ndarray:
+    """Stacked J (3·k × nv) of k point closures (frame id pairs): d/dt (p_a − p_b) = J·v, base-frame components."""
+    pin.computeJointJacobians(model, data, q_tree)
+    pin.updateFramePlacements(model, data)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    return np.vstack([pin.getFrameJacobian(model, data, a, lwa)[:3] - pin.getFrameJacobian(model, data, b, lwa)[:3]
+                      for a, b in frames])
+
+
+def closure_drift(model: pin.Model, data: pin.Data, frames, q_tree, v_tree) -> np.ndarray:
+    """γ (3·k,): the closures' relative classical acceleration at zero joint acceleration (J·a + γ = 0)."""
+    pin.forwardKinematics(model, data, q_tree, v_tree, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    return np.concatenate([pin.getFrameClassicalAcceleration(model, data, a, lwa).linear
+                           - pin.getFrameClassicalAcceleration(model, data, b, lwa).linear for a, b in frames])
 
 
 def point_closures(model: pin.Model, closures: list[Closure], source: str, expected: int = N_LEGS,

@@ -72,7 +72,15 @@ import numpy as np
 import pinocchio as pin
 
 from ._validate import as_points
-from .closed_loop import _ScalarLegs, _state, assemble_tree, point_closures, rk4_step
+from .closed_loop import (
+    _ScalarLegs,
+    _state,
+    assemble_tree,
+    closure_drift,
+    closure_jacobian,
+    point_closures,
+    rk4_step,
+)
 from .description import load_closures
 from .description_parallelogram import PLATE_JOINT, SIDES, parallelogram_closures, parallelogram_urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
@@ -409,25 +417,11 @@ class ParallelogramModel:
 
     def constraint_jacobian(self, q_tree) -> np.ndarray:
         """J (24×26): d/dt (tip_k − anchor_k) = J·v, base-frame components."""
-        pin.computeJointJacobians(self.model, self.data, q_tree)
-        pin.updateFramePlacements(self.model, self.data)
-        rows = []
-        for a, b in self._frames:
-            ja = pin.getFrameJacobian(self.model, self.data, a, _LWA)[:3]
-            jb = pin.getFrameJacobian(self.model, self.data, b, _LWA)[:3]
-            rows.append(ja - jb)
-        return np.vstack(rows)
+        return closure_jacobian(self.model, self.data, self._frames, q_tree)
 
     def constraint_drift(self, q_tree, v_tree) -> np.ndarray:
         """γ (24,): the loops' relative acceleration at zero joint acceleration (J·a + γ = 0)."""
-        pin.forwardKinematics(self.model, self.data, q_tree, v_tree, np.zeros(self.model.nv))
-        pin.updateFramePlacements(self.model, self.data)
-        out = []
-        for a, b in self._frames:
-            aa = pin.getFrameClassicalAcceleration(self.model, self.data, a, _LWA).linear
-            ab = pin.getFrameClassicalAcceleration(self.model, self.data, b, _LWA).linear
-            out.append(aa - ab)
-        return np.concatenate(out)
+        return closure_drift(self.model, self.data, self._frames, q_tree, v_tree)
 
     # ------------------------------------------------------------------ dynamics
     def forward_dynamics(self, x, xdot, tau, full_output: bool = False):
