@@ -320,16 +320,7 @@ class ClosedLoopModel:
             raise InvalidParameterError(f"friction must be a Friction or None, got {friction!r}", "friction")
         self.friction = friction
         self.forearm = forearm
-        if urdf is None:
-            text = urdf_string(self.params, forearm)
-            source = "generated URDF"
-        else:
-            path = Path(urdf)
-            try:
-                text = path.read_text()
-            except OSError as exc:
-                raise ModelFileError(f"{path}: cannot read the URDF: {exc}") from exc
-            source = str(path)
+        text, source = read_urdf(urdf) if urdf is not None else (urdf_string(self.params, forearm), "generated URDF")
         self._closures = load_closures(closures) if closures is not None else default_closures()
         self.model = _build_model(text, source)
         self.model.gravity.linear[:] = (0.0, 0.0, -self.params.gravity if self.gravity else 0.0)
@@ -680,6 +671,15 @@ def _build_model(text: str, source: str) -> pin.Model:
     if model.nv != 15:
         raise ModelFileError(f"{source}: expected 15 joints' worth of DoF, got nv = {model.nv}")
     return model
+
+
+def read_urdf(path: str | Path) -> tuple[str, str]:
+    """(text, source name) of a URDF file; ModelFileError if it cannot be read."""
+    path = Path(path)
+    try:
+        return path.read_text(), str(path)
+    except OSError as exc:
+        raise ModelFileError(f"{path}: cannot read the URDF: {exc}") from exc
 
 
 def closure_jacobian(model: pin.Model, data: pin.Data, frames, q_tree) -> np.ndarray:

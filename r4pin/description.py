@@ -153,6 +153,20 @@ def _robot_with_base(name: str, header: str, params: R4Params) -> ET.Element:
     return robot
 
 
+def _arm(robot: ET.Element, params: R4Params, i: int) -> None:
+    """Leg i's actuated motor joint and its arm link (spec §2: a uniform rod, Iarm about the axis)."""
+    g = leg_geometry(params)
+    li, m_arm, big, p = float(g.arm_lengths[i]), params.arm_mass, 4.0 * math.pi, f"leg{i}_"
+    _joint(robot, p + "motor", "revolute", "base", p + "arm", xyz=g.shoulders[i],
+           rpy=(0, 0, params.leg_azimuths[i]), axis=(0, 1, 0), limit=(-big, big, params.torque_limit, 1000.0))
+    arm = ET.SubElement(robot, "link", name=p + "arm")
+    # uniform rod along x: m·li²/12 about its centre (perpendicular), none about its axis
+    _inertial(arm, m_arm, (li / 2, 0, 0), 0.0, m_arm * li**2 / 12, m_arm * li**2 / 12)
+    _visual(arm, "arm", "box", {"size": f"{_num(li)} 0.02 0.03"}, xyz=(li / 2, 0, 0), material="blue")
+    _visual(arm, "elbow_bar", "cylinder", {"radius": 0.006, "length": params.parallelogram_width + 0.01},
+            xyz=(li, 0, 0), rpy=(math.pi / 2, 0, 0), material="blue")
+
+
 def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
     """The URDF of the R4 tree for ``params`` (see the module docstring)."""
     params = params if params is not None else R4Params()
@@ -161,19 +175,12 @@ def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
     robot = _robot_with_base("r4", _HEADER.format(variant=forearm), params)
 
     li_all, Li = g.arm_lengths, params.forearm_length
-    m_arm, m_fa = params.arm_mass, params.forearm_mass
+    m_fa = params.forearm_mass
     big = 4.0 * math.pi
     for i in range(N_LEGS):
         li = float(li_all[i])
         p = f"leg{i}_"
-        _joint(robot, p + "motor", "revolute", "base", p + "arm", xyz=g.shoulders[i],
-               rpy=(0, 0, params.leg_azimuths[i]), axis=(0, 1, 0), limit=(-big, big, params.torque_limit, 1000.0))
-        arm = ET.SubElement(robot, "link", name=p + "arm")
-        # uniform rod along x: m·li²/12 about its centre (perpendicular), none about its axis
-        _inertial(arm, m_arm, (li / 2, 0, 0), 0.0, m_arm * li**2 / 12, m_arm * li**2 / 12)
-        _visual(arm, "arm", "box", {"size": f"{_num(li)} 0.02 0.03"}, xyz=(li / 2, 0, 0), material="blue")
-        _visual(arm, "elbow_bar", "cylinder", {"radius": 0.006, "length": params.parallelogram_width + 0.01},
-                xyz=(li, 0, 0), rpy=(math.pi / 2, 0, 0), material="blue")
+        _arm(robot, params, i)
 
         _joint(robot, p + "elbow_swing", "revolute", p + "arm", p + "elbow", xyz=(li, 0, 0), axis=(0, 1, 0),
                limit=(-big, big, 0.0, 1000.0))

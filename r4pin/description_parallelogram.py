@@ -53,9 +53,9 @@ from .description import (
     PLATE_THICKNESS,
     ROD_RADIUS,
     Closure,
+    _arm,
     _inertial,
     _joint,
-    _num,
     _robot_with_base,
     _visual,
     closures_toml,
@@ -104,19 +104,13 @@ def parallelogram_urdf_string(params: R4Params | None = None) -> str:
     w, Li = params.parallelogram_width, params.forearm_length
     robot = _robot_with_base("r4_parallelogram", _HEADER, params)
 
-    m_arm, m_rod = params.arm_mass, params.forearm_mass / 2.0
+    m_rod = params.forearm_mass / 2.0
     i_rod = m_rod * Li**2 / 12.0
     big = 4.0 * math.pi
     for i in range(N_LEGS):
         li = float(g.arm_lengths[i])
         p = f"leg{i}_"
-        _joint(robot, p + "motor", "revolute", "base", p + "arm", xyz=g.shoulders[i],
-               rpy=(0, 0, params.leg_azimuths[i]), axis=(0, 1, 0), limit=(-big, big, params.torque_limit, 1000.0))
-        arm = ET.SubElement(robot, "link", name=p + "arm")
-        _inertial(arm, m_arm, (li / 2, 0, 0), 0.0, m_arm * li**2 / 12, m_arm * li**2 / 12)
-        _visual(arm, "arm", "box", {"size": f"{_num(li)} 0.02 0.03"}, xyz=(li / 2, 0, 0), material="blue")
-        _visual(arm, "elbow_bar", "cylinder", {"radius": 0.006, "length": w + 0.01},
-                xyz=(li, 0, 0), rpy=(math.pi / 2, 0, 0), material="blue")
+        _arm(robot, params, i)
         for s, sign in SIDES:
             r = f"{p}rod_{s}"
             # the arm frame's y axis is t_i: the rod's elbow is B_i + sign·w·t_i

@@ -501,6 +501,23 @@ class MujocoR4:
         for _ in range(int(n)):
             self._mj.mj_step(self.model, self.data)
 
+    def projected_acceleration(self) -> np.ndarray:
+        """d.qacc projected onto the closures' feasible motions in the kinetic-energy metric [m/s²], (3,):
+        ẍ = (SᵀMS)⁻¹·SᵀM·(q̈ − Ṡẋ), S (nv×3) the basis of ker J with plate rows I₃. The soft
+        constraints' error is a closure-force error, orthogonal to these motions; this removes it.
+        Call after :meth:`forward_dynamics` (or mj_forward)."""
+        m, d = self.model, self.data
+        jac, drift = self.closure_jacobian()
+        plate = self.plate_dofs
+        dep = np.setdiff1d(np.arange(m.nv), plate)
+        s = np.zeros((m.nv, 3))
+        s[plate] = np.eye(3)
+        s[dep] = -np.linalg.solve(jac[:, dep], jac[:, plate])
+        a0 = np.zeros(m.nv)  # Ṡ·ẋ: the feasible tree acceleration at ẍ = 0
+        a0[dep] = -np.linalg.solve(jac[:, dep], drift)
+        mass = full_mass_matrix(m, d)
+        return np.linalg.solve(s.T @ mass @ s, s.T @ mass @ (d.qacc - a0))
+
     def mass_matrix(self) -> np.ndarray:
         """The tree mass matrix (15, 15) [kg, kg·m, kg·m²] at the current state, armature included,
         in r4pin's joint order (``tree_configuration_names``)."""

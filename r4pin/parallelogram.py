@@ -79,6 +79,7 @@ from .closed_loop import (
     closure_drift,
     closure_jacobian,
     point_closures,
+    read_urdf,
     rk4_step,
 )
 from .description import load_closures
@@ -279,12 +280,7 @@ class ParallelogramModel:
         if urdf is None:
             text, source = parallelogram_urdf_string(self.params), "generated parallelogram URDF"
         else:
-            path = Path(urdf)
-            try:
-                text = path.read_text()
-            except OSError as exc:
-                raise ModelFileError(f"{path}: cannot read the URDF: {exc}") from exc
-            source = str(path)
+            text, source = read_urdf(urdf)
         self._closures = load_closures(closures) if closures is not None else parallelogram_closures()
         self.model = _build_model(text, source)
         self.model.gravity.linear[:] = (0.0, 0.0, -self.params.gravity if self.gravity else 0.0)

@@ -209,22 +209,6 @@ def _rigid_from_mujoco(mj):
     return np.linalg.solve(kkt, rhs)[mj.plate_dofs]
 
 
-def _projected_on_the_mechanism(mj):
-    """MuJoCo's own tree acceleration d.qacc projected onto the closures' feasible motions in the
-    kinetic-energy metric: ẍ = (SᵀMS)⁻¹·SᵀM·(q̈ − Ṡẋ), S (15×3) the basis of ker J with plate rows I₃."""
-    m, d = mj.model, mj.data
-    jac, drift = mj.closure_jacobian()
-    plate = mj.plate_dofs
-    dep = np.setdiff1d(np.arange(m.nv), plate)
-    s = np.zeros((m.nv, 3))
-    s[plate] = np.eye(3)
-    s[dep] = -np.linalg.solve(jac[:, dep], jac[:, plate])
-    a0 = np.zeros(m.nv)  # Ṡ·ẋ: the feasible tree acceleration at ẍ = 0
-    a0[dep] = -np.linalg.solve(jac[:, dep], drift)
-    mass = full_mass_matrix(m, d)
-    return np.linalg.solve(s.T @ mass @ s, s.T @ mass @ (d.qacc - a0))
-
-
 @pytest.mark.parametrize("gravity", [False, True])
 def test_plate_accelerations_agree_with_the_rigid_model(mujoco, soft, rigid, gravity):
     """Soft closures: measured over 1000 states 2.4e-4 (median) and 1.05e-3 (max, gravity on)
@@ -259,7 +243,7 @@ def test_soft_error_does_not_move_the_mechanism(mujoco, soft, rigid):
         ref = cl.forward_dynamics(x, xd, tau)
         got = _mujoco_acceleration(mujoco, mj, cl, x, xd, tau)
         worst_soft = max(worst_soft, np.linalg.norm(got - ref) / np.linalg.norm(ref))
-        worst_projected = max(worst_projected, np.linalg.norm(_projected_on_the_mechanism(mj) - ref)
+        worst_projected = max(worst_projected, np.linalg.norm(mj.projected_acceleration() - ref)
                               / np.linalg.norm(ref))
     assert worst_soft > 1e-4  # the plate's own qacc does carry the soft error...
     assert worst_projected < 1e-7  # ...its projection on the mechanism does not (axial inertia only)

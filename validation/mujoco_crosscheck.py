@@ -63,21 +63,6 @@ def rigid_from_mujoco(mj: MujocoR4) -> np.ndarray:
     return np.linalg.solve(kkt, rhs)[mj.plate_dofs]
 
 
-def projected_on_the_mechanism(mj: MujocoR4) -> np.ndarray:
-    """d.qacc projected onto the closures' feasible motions in the kinetic metric, (SᵀMS)⁻¹SᵀM(q̈ − Ṡẋ)."""
-    m, d = mj.model, mj.data
-    jac, drift = mj.closure_jacobian()
-    plate = mj.plate_dofs
-    dep = np.setdiff1d(np.arange(m.nv), plate)
-    s = np.zeros((m.nv, 3))
-    s[plate] = np.eye(3)
-    s[dep] = -np.linalg.solve(jac[:, dep], jac[:, plate])
-    a0 = np.zeros(m.nv)
-    a0[dep] = -np.linalg.solve(jac[:, dep], drift)
-    mass = full_mass_matrix(m, d)
-    return np.linalg.solve(s.T @ mass @ s, s.T @ mass @ (d.qacc - a0))
-
-
 def stats(errors) -> str:
     e = np.asarray(errors)
     return f"max {e.max():.3e}  median {np.median(e):.3e}  95% {np.percentile(e, 95):.3e}"
@@ -97,7 +82,7 @@ def accelerations(n: int) -> None:
             ref = cl.forward_dynamics(x, xd, tau)
             soft.append(np.linalg.norm(mujoco_acceleration(mj, cl, x, xd, tau) - ref) / np.linalg.norm(ref))
             kkt.append(np.linalg.norm(rigid_from_mujoco(mj) - ref) / np.linalg.norm(ref))
-            proj.append(np.linalg.norm(projected_on_the_mechanism(mj) - ref) / np.linalg.norm(ref))
+            proj.append(np.linalg.norm(mj.projected_acceleration() - ref) / np.linalg.norm(ref))
             null = r4pin.null_space(r4pin.inverse_jacobian(x, P))
             tau_np = tau - (null @ tau) * null  # same motion, no internal preload
             ref_np = cl.forward_dynamics(x, xd, tau_np)
