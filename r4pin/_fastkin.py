@@ -9,11 +9,11 @@ checks every one of them against its public counterpart.
 
 Some functions come twice: a plain one (the reference, easy to read) and a
 fused one for the hot path that does exactly the same floating-point
-operations in the same order without intermediate lists and calls
-(:meth:`PointKinematics.rows_and_normal`,
-:meth:`SimplifiedPointDynamics.mass_bias`,
-:meth:`SimplifiedPointDynamics.acceleration`); ``tests/test_fastpaths.py``
-checks that they agree bit for bit. :func:`joint_state_table` and
+operations in the same order, compiled (:mod:`r4pin._kernels`):
+:meth:`PointKinematics.ik` (reference :meth:`PointKinematics.ik_reference`),
+:meth:`PointKinematics.rows_and_normal` (``jacobian_rows`` + ``normal_matrix``),
+:meth:`SimplifiedPointDynamics.mass_bias` and ``acceleration`` and ``rk4``
+(``terms``); ``tests/test_fastpaths.py`` checks that they agree bit for bit. :func:`joint_state_table` and
 :func:`ik_table` are the vectorised (NumPy, elementwise) twins of
 :meth:`PointKinematics.joint_state` and :meth:`PointKinematics.ik` for a
 whole reference at once; they agree with them to round-off.
@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from . import _kernels
 from .errors import SingularityError, UnreachableError
 from .kinematics import (
     PARALLEL_SINGULARITY_TOLERANCE,
@@ -38,6 +39,9 @@ from .params import N_LEGS, R4Params
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _atan2, _acos, _sqrt, _cos, _sin = math.atan2, math.acos, math.sqrt, math.cos, math.sin
+
+#: det threshold of inv_sym3, relative to (trace/3)³
+_INV_LIMIT = PARALLEL_SINGULARITY_TOLERANCE**2
 
 Vec3 = tuple[float, float, float]
 Sym3 = tuple[float, float, float, float, float, float]  # (a, b, c, d, e, f) of [[a b c] [b d e] [c e f]]
@@ -110,7 +114,7 @@ class PointKinematics:
     ``params`` (with its leg errors, if any).
     """
 
-    __slots__ = ("params", "_legs", "_hot")
+    __slots__ = ("params", "_legs", "_hot", "hot")
 
     def __init__(self, params: R4Params):
         self.params = params
@@ -127,10 +131,20 @@ class PointKinematics:
         # they are written there (li·li, Li·Li, 2·li, tol·Li·li), so results are unchanged
         self._hot = tuple(leg + (leg[7] * leg[7], leg[8] * leg[8], 2.0 * leg[7],
                                  SERIAL_SINGULARITY_TOLERANCE * leg[8] * leg[7]) for leg in legs)
+        #: the same as a (4, 13) array, for the compiled kernels (r4pin._kernels)
+        self.hot = np.array(self._hot, dtype=float)
 
     # ------------------------------------------------------------------
     def ik(self, x) -> list[float]:
-        """q = IK(x) [rad], elbow out (see :func:`r4pin.inverse_kinematics`)."""
+        """q = IK(x) [rad], elbow out (see :func:`r4pin.inverse_kinematics`); compiled
+        (:func:`r4pin._kernels.ik`), the same operations as :meth:`ik_reference`."""
+        status, q0, q1, q2, q3 = _kernels.ik(self.hot, *x)
+        if status != _kernels.OK:
+            self._unreachable(x)
+        return [q0, q1, q2, q3]
+
+    def ik_reference(self, x) -> list[float]:
+        """:meth:`ik` in plain Python (the reference the tests hold the kernel to)."""
         x0, x1, x2 = x
         out = []
         sqrt, atan2, acos, pi, two_pi = _sqrt, _atan2, _acos, _PI, _TWO_PI
@@ -203,39 +217,13 @@ class PointKinematics:
 
     def rows_and_normal(self, x) -> tuple[list[Vec3], Sym3]:
         """The rows of Jm(x) and JmᵀJm (6 numbers) in one pass: exactly
-        ``jacobian_rows(x)`` and ``normal_matrix(jacobian_rows(x))``, fused (the
-        controllers' hot path)."""
+        ``jacobian_rows(x)`` and ``normal_matrix(jacobian_rows(x))``, fused and
+        compiled (:func:`r4pin._kernels.rows_and_normal`)."""
         x0, x1, x2 = x
-        sqrt = _sqrt
-        rows = []
-        a = b = c = d = e = f = 0.0
-        for ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol in self._hot:
-            px, py, cz = x0 + ox, x1 + oy, x2 + oz
-            pa = px * ux + py * uy
-            pb = px * tx + py * ty
-            r2 = pa * pa + cz * cz
-            k = (r2 + pb * pb + lili - LiLi) / two_li
-            r = sqrt(r2)
-            cos_psi = k / r if r2 > 0.0 else 2.0
-            if not -1.0 <= cos_psi <= 1.0:
-                self._unreachable(x)
-            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
-            cos_phi, sin_phi = pa / r, cz / r
-            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-            dx, dy, dz = px - lc * ux, py - lc * uy, cz + ls
-            ds = dx * (-ls * ux) + dy * (-ls * uy) + dz * -lc
-            if abs(ds) < tol:
-                inverse_jacobian(list(x), self.params)  # raises with the public message
-            j0, j1, j2 = dx / ds, dy / ds, dz / ds
-            rows.append((j0, j1, j2))
-            a += j0 * j0
-            b += j0 * j1
-            c += j0 * j2
-            d += j1 * j1
-            e += j1 * j2
-            f += j2 * j2
-        return rows, (a, b, c, d, e, f)
+        status, rows, normal = _kernels.rows_and_normal(self.hot, x0, x1, x2)
+        if status != _kernels.OK:
+            self._leg_terms(x)  # raises the public error
+        return [tuple(r) for r in rows.tolist()], normal
 
     def fk(self, q, guess=None, tol: float = 1e-10, max_iterations: int = 50) -> Vec3:
         """Least-squares plate position from four joint readings (Gauss–Newton).
@@ -340,102 +328,45 @@ class SimplifiedPointDynamics:
 
     def mass_bias(self, x, v) -> tuple[Sym3, Vec3]:
         """M and c of :meth:`terms` (exactly: same operations), fused into one pass over
-        the legs: the computed-torque controller's hot path."""
-        x0, x1, x2 = x
-        v0, v1, v2 = v
-        kin = self.kin
-        sqrt = _sqrt
-        a = b = c = d = e = f = c0 = c1 = c2 = 0.0
-        for ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol in kin._hot:
-            px, py, cz = x0 + ox, x1 + oy, x2 + oz
-            pa = px * ux + py * uy
-            pb = px * tx + py * ty
-            r2 = pa * pa + cz * cz
-            k = (r2 + pb * pb + lili - LiLi) / two_li
-            r = sqrt(r2)
-            cos_psi = k / r if r2 > 0.0 else 2.0
-            if not -1.0 <= cos_psi <= 1.0:
-                kin._unreachable(x)
-            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
-            cos_phi, sin_phi = pa / r, cz / r
-            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-            ax, ay = lc * ux, lc * uy
-            dx, dy, dz = px - ax, py - ay, cz + ls
-            sx, sy, sz = -ls * ux, -ls * uy, -lc
-            ds = dx * sx + dy * sy + dz * sz
-            if abs(ds) < tol:
-                inverse_jacobian(list(x), kin.params)  # raises with the public message
-            j0, j1, j2 = dx / ds, dy / ds, dz / ds
-            qd = j0 * v0 + j1 * v1 + j2 * v2
-            ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
-            jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
-            a += j0 * j0
-            b += j0 * j1
-            c += j0 * j2
-            d += j1 * j1
-            e += j1 * j2
-            f += j2 * j2
-            c0 += j0 * jd
-            c1 += j1 * jd
-            c2 += j2 * jd
-        itot, m = self.itot, self.mtot
-        return ((m + itot * a, itot * b, itot * c, m + itot * d, itot * e, m + itot * f),
-                (itot * c0, itot * c1, itot * c2))
+        the legs and compiled (:func:`r4pin._kernels.mass_bias`)."""
+        status, mass, bias = _kernels.mass_bias(self.kin.hot, self.mtot, self.itot, *x, *v)
+        if status != _kernels.OK:
+            self.kin._leg_terms(x)  # raises the public error
+        return mass, bias
 
     def acceleration(self, x, v, tau) -> Vec3:
         """ẍ [m/s²] = M⁻¹·(Jmᵀ·Γ − c), eq. (7): the plant's hot path.
 
         Exactly ``sym_mul(inv_sym3(M), Jmᵀ·Γ − c)`` with M, c, Jmᵀ·Γ from
         :meth:`terms` (same operations in the same order), fused into one
-        pass over the legs.
+        pass over the legs and compiled
+        (:func:`r4pin._kernels.simplified_acceleration`).
         """
-        x0, x1, x2 = x
-        v0, v1, v2 = v
-        kin = self.kin
-        sqrt = _sqrt
-        a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
-        for (ux, uy, tx, ty, ox, oy, oz, li, _, lili, LiLi, two_li, tol), t in zip(kin._hot, tau, strict=True):
-            # PointKinematics._leg_terms
-            px, py, cz = x0 + ox, x1 + oy, x2 + oz
-            pa = px * ux + py * uy
-            pb = px * tx + py * ty
-            r2 = pa * pa + cz * cz
-            k = (r2 + pb * pb + lili - LiLi) / two_li
-            r = sqrt(r2)
-            cos_psi = k / r if r2 > 0.0 else 2.0
-            if not -1.0 <= cos_psi <= 1.0:
-                kin._unreachable(x)
-            sin_psi = sqrt(1.0 - cos_psi * cos_psi)
-            cos_phi, sin_phi = pa / r, cz / r
-            lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-            ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-            ax, ay = lc * ux, lc * uy
-            dx, dy, dz = px - ax, py - ay, cz + ls
-            sx, sy, sz = -ls * ux, -ls * uy, -lc
-            ds = dx * sx + dy * sy + dz * sz
-            if abs(ds) < tol:
-                inverse_jacobian(list(x), kin.params)  # raises with the public message
-            # terms()
-            j0, j1, j2 = dx / ds, dy / ds, dz / ds
-            qd = j0 * v0 + j1 * v1 + j2 * v2
-            ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
-            jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
-            a += j0 * j0
-            b += j0 * j1
-            c += j0 * j2
-            d += j1 * j1
-            e += j1 * j2
-            f += j2 * j2
-            c0 += j0 * jd
-            c1 += j1 * jd
-            c2 += j2 * jd
-            f0 += j0 * t
-            f1 += j1 * t
-            f2 += j2 * t
-        itot, m = self.itot, self.mtot
-        return sym_mul(inv_sym3((m + itot * a, itot * b, itot * c, m + itot * d, itot * e, m + itot * f)),
-                       f0 - itot * c0, f1 - itot * c1, f2 - itot * c2)
+        status, a0, a1, a2 = _kernels.simplified_acceleration(self.kin.hot, self.mtot, self.itot, tuple(x),
+                                                              tuple(v), tuple(tau), _INV_LIMIT)
+        if status != _kernels.OK:
+            self._raise(x, v, tau)
+        return a0, a1, a2
+
+    def rk4(self, x, v, tau, h: float, steps: int = 1) -> tuple[Vec3, Vec3]:
+        """``steps`` RK4 steps of h [s] with τ held: exactly ``rk4_floats(self.acceleration, …)``
+        repeated, compiled in one call (:func:`r4pin._kernels.simplified_rk4`)."""
+        status, x1, v1 = _kernels.simplified_rk4(self.kin.hot, self.mtot, self.itot, tuple(x), tuple(v), tuple(tau),
+                                                 h, steps, _INV_LIMIT)
+        if status != _kernels.OK:
+            for _ in range(steps):  # the plain path, to the stage that fails: raises the typed error
+                x, v = rk4_floats(self._reference_acceleration, x, v, tau, h)
+            self._raise(x1, v1, tau)  # pragma: no cover (the plain path has raised)
+        return x1, v1
+
+    def _reference_acceleration(self, x, v, tau) -> Vec3:
+        mass, bias, _, force = self.terms(x, v, tau)
+        return sym_mul(inv_sym3(mass), force[0] - bias[0], force[1] - bias[1], force[2] - bias[2])
+
+    def _raise(self, x, v, tau):
+        self._reference_acceleration(x, v, tau)  # raises the typed error
+        raise SingularityError(f"the simplified model cannot be evaluated at x = {tuple(x)}",  # pragma: no cover
+                               kind="parallel", measure=0.0)
 
 
 def _leg_arrays(kin: PointKinematics):

@@ -16,8 +16,19 @@ What it measures, in one process, on one core:
   divided by its sample count; the same loop with MuJoCo as the plant (same
   Python DualSpace, joint readings from ``qpos``, torques into ``ctrl``,
   ``mj_step`` with RK4 at 0.1 ms), if MuJoCo is importable;
-- ratios to the MuJoCo loop and the real-time factor of the 20 s spiral
-  (200 001 samples), **extrapolated** from the measured per-sample loop time.
+- ratios to the MuJoCo loop, and the real-time factor of the paper's 20 s
+  spiral (200 001 samples) on each plant: **measured** (one whole
+  :func:`r4pin.simulate` run each, setup and result included; about 25 s),
+  or with ``quick`` extrapolated from the per-sample loop time.
+
+The per-sample loop time of :func:`r4pin.simulate` includes its pre-run
+work spread over the stretch's samples (the vectorised reference check, the
+controller's ``prepare``, building the result); the MuJoCo loop does none of
+it, so the ratio slightly favours MuJoCo.
+
+The hot path is compiled with numba (:mod:`r4pin._kernels`); the first run
+on a machine compiles and caches it (seconds), so the benchmark warms every
+path up before timing (and each timing's slowest repetition is shown).
 
 Each number is the median over ``repeats`` repetitions, each timing many
 iterations (a whole stretch). The garbage collector stays on (as in a real
@@ -42,11 +53,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._fastkin import rk4_floats
 from .control import CartesianPID, ComputedTorque, DualSpace
 from .params import N_LEGS, PAPER_ITOT, R4Params
 from .simplified import SimplifiedModel
-from .simulation import _point_dynamics, simulate
+from .simulation import _plant_stepper, simulate
 from .trajectories import Spiral, TrajectorySample
 
 __all__ = ["BENCH_SPIRAL", "BENCH_DURATION", "FULL_SPIRAL_SAMPLES", "Timing", "BenchReport", "measure", "run_bench"]
@@ -95,6 +105,7 @@ class BenchReport:
         baselines, controllers, plants, loops: the timings, in report order.
         notes: context lines (machine, threads, stretch, sanity checks).
         mujoco: None if MuJoCo ran, else why it did not.
+        full_spiral: (plant, wall time [s]) of whole 20 s spiral runs (empty with ``quick``).
     """
 
     baselines: tuple[Timing, ...]
@@ -103,6 +114,7 @@ class BenchReport:
     loops: tuple[Timing, ...]
     notes: tuple[str, ...]
     mujoco: str | None
+    full_spiral: tuple[tuple[str, float], ...] = ()
 
     def find(self, name: str) -> Timing | None:
         for group in (self.baselines, self.controllers, self.plants, self.loops):
@@ -114,9 +126,10 @@ class BenchReport:
 
 # ---------------------------------------------------------------------- timing
 def _time(name: str, body: Callable[[], int], repeats: int) -> Timing:
-    """Run ``body`` (which does n iterations and returns n) ``repeats`` times; median per iteration."""
+    """Run ``body`` (which does n iterations and returns n) once to warm up (compilation, caches),
+    then ``repeats`` times; median per iteration."""
     per = []
-    n = 1
+    n = body()
     for _ in range(repeats):
         start = time.perf_counter()
         n = body()
@@ -218,11 +231,11 @@ def _controller_body(controller, stretch: _Stretch) -> Callable[[], int]:
 
 
 def _plant_body(plant, stretch: _Stretch) -> Callable[[], int]:
-    accel, states = _point_dynamics(plant), stretch.states
+    advance, states = _plant_stepper(plant, _TS, 1), stretch.states
 
     def body():
         for x, v, tau in states:
-            rk4_floats(accel, x, v, tau, _TS)
+            advance(x, v, tau)
         return len(states)
 
     return body
@@ -364,7 +377,14 @@ def measure(repeats: int = 5, quick: bool = False, params: R4Params | None = Non
             x_cl = simulate(BENCH_SPIRAL, DualSpace(params), closed, duration=duration).x
             notes.append(f"sanity: MuJoCo loop vs closed-loop plant, same controller: max |x| difference "
                          f"{np.max(np.abs(x_mj - x_cl)) * 1e9:.1f} nm over the stretch")
-    return BenchReport(tuple(baselines), tuple(controllers), tuple(plants), tuple(loops), tuple(notes), mujoco_note)
+        full = []
+        if not quick:
+            for plant_name, plant in (("simplified", simplified), ("closed-loop", closed)):
+                start = time.perf_counter()
+                simulate(Spiral(), DualSpace(params), plant)
+                full.append((plant_name, time.perf_counter() - start))
+    return BenchReport(tuple(baselines), tuple(controllers), tuple(plants), tuple(loops), tuple(notes), mujoco_note,
+                       tuple(full))
 
 
 # ---------------------------------------------------------------------- the report
@@ -423,15 +443,20 @@ def format_report(report: BenchReport) -> str:
                    f"{_verdict(ratio, LOOP_RATIO_TARGET, '')}")
     else:
         out.append("  closed-loop loop / MuJoCo loop: not measured (no MuJoCo)")
+    measured = dict(report.full_spiral)
     for plant, target in RTF_TARGETS.items():
-        t = report.find(f"loop: DualSpace + {plant} plant")
-        if t is None:
-            continue
-        wall = t.per_item * FULL_SPIRAL_SAMPLES
+        if plant in measured:
+            wall = measured[plant]
+            how = "one whole run of r4pin.simulate, measured"
+        else:
+            t = report.find(f"loop: DualSpace + {plant} plant")
+            if t is None:
+                continue
+            wall = t.per_item * FULL_SPIRAL_SAMPLES
+            how = f"extrapolated from the per-sample loop time × {FULL_SPIRAL_SAMPLES}"
         rtf = 20.0 / wall
         out.append(f"  20 s spiral on the {plant} plant ≥ {target:g}× real time: {rtf:.2f}× "
-                   f"({wall:.1f} s wall, extrapolated from the per-sample loop time × {FULL_SPIRAL_SAMPLES}), "
-                   f"{_verdict(rtf, target, '×', higher_is_better=True)}")
+                   f"({wall:.1f} s wall, {how}), {_verdict(rtf, target, '×', higher_is_better=True)}")
     if mj_loop is not None:
         wall = mj_loop.per_item * FULL_SPIRAL_SAMPLES
         out.append(f"  (MuJoCo loop, for comparison: {20.0 / wall:.2f}× real time, {wall:.1f} s wall, extrapolated)")

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import _kernels
 from ._fastkin import rk4_floats
 from ._validate import as_points, same_batch
 from .description import Closure, default_closures, load_closures, tree_configuration_names, urdf_string
@@ -199,10 +200,11 @@ class _ScalarLegs:
              float(g.plate_offsets[i, 2] - g.shoulders[i, 2]), float(g.arm_lengths[i]), float(g.forearm_lengths[i]))
             for i in range(N_LEGS)
         ]
-        # for leg_major: the legs plus the constant subexpressions of __call__, evaluated as
-        # written there (li·li, Li·Li, 2·li, tol·li·Li), so the results are the same bits
-        self._hot = tuple(leg + (leg[7] * leg[7], leg[8] * leg[8], 2.0 * leg[7],
-                                 SERIAL_SINGULARITY_TOLERANCE * leg[7] * leg[8]) for leg in self.legs)
+        # for leg_major (compiled, r4pin._kernels): the legs plus the constant subexpressions of
+        # __call__, evaluated as written there (li·li, Li·Li, 2·li, tol·li·Li), so the results
+        # are the same bits
+        self.hot = np.array([leg + (leg[7] * leg[7], leg[8] * leg[8], 2.0 * leg[7],
+                                    SERIAL_SINGULARITY_TOLERANCE * leg[7] * leg[8]) for leg in self.legs])
 
     def __call__(self, x, xdot):
         """(q_r, v_r): tree coordinates and rates in r4pin order, as lists of 15 floats."""
@@ -246,43 +248,20 @@ class _ScalarLegs:
         0–3, then the plate x, y, z (Pinocchio's order for r4pin's own URDF).
 
         The same floating-point operations as :meth:`__call__` (bit-identical
-        results), without its intermediate lists and global look-ups: this is
-        the closed-loop plant's hot path, four times per RK4 step.
+        results), compiled (:func:`r4pin._kernels.assemble_leg_major`): the
+        closed-loop plant's hot path, four times per RK4 step, writes straight
+        into Pinocchio's input arrays through :meth:`assemble_into`.
         """
-        x0, x1, x2 = x
-        v0, v1, v2 = xdot
-        sqrt, atan2, acos, asin, cos, sin = math.sqrt, math.atan2, math.acos, math.asin, math.cos, math.sin
-        q_out, v_out = [], []
-        for ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol in self._hot:
-            px, py, pz = x0 + ox, x1 + oy, x2 + oz
-            a = px * ux + py * uy
-            b = px * tx + py * ty
-            rr = a * a + pz * pz
-            ratio = (rr + b * b + lili - LiLi) / (two_li * sqrt(rr)) if rr > 0 else 2.0
-            if not -1.0 <= ratio <= 1.0:
-                self((x0, x1, x2), (v0, v1, v2))  # raises the typed error
-            q = -atan2(pz, a) - acos(ratio)
-            cq, sq = cos(q), sin(q)
-            lc, ls = li * cq, li * sq
-            # d = C − B, s = ∂B/∂q
-            dx, dy, dz = px - lc * ux, py - lc * uy, pz + ls
-            sx, sy, sz = -ls * ux, -ls * uy, -lc
-            ds = dx * sx + dy * sy + dz * sz
-            if abs(ds) < tol:
-                self((x0, x1, x2), (v0, v1, v2))  # raises the typed error
-            qd = (dx * v0 + dy * v1 + dz * v2) / ds
-            du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
-            lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz
-            t2 = asin(ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0))  # max(-1, min(1, ly))
-            ex, ey, ez = (v0 - sx * qd) / Li, (v1 - sy * qd) / Li, (v2 - sz * qd) / Li
-            ddu, ddt, ddz = ex * ux + ey * uy, ex * tx + ey * ty, ez
-            lxd = cq * ddu - sq * ddz - qd * lz
-            lzd = sq * ddu + cq * ddz + qd * lx
-            q_out += (q, atan2(-lx, -lz), t2)
-            v_out += (qd, (lz * lxd - lx * lzd) / (lx * lx + lz * lz), ddt / cos(t2))
-        q_out += (x0, x1, x2)
-        v_out += (v0, v1, v2)
-        return q_out, v_out
+        q, v = np.empty(15), np.empty(15)
+        self.assemble_into(tuple(map(float, x)), tuple(map(float, xdot)), q, v)
+        return q.tolist(), v.tolist()
+
+    def assemble_into(self, x, xdot, q_out: np.ndarray, v_out: np.ndarray) -> None:
+        """:meth:`leg_major` written into ``q_out`` and ``v_out`` (15,); x, xdot: 3-tuples of floats."""
+        if _kernels.assemble_leg_major(self.hot, x, xdot, q_out, v_out) != _kernels.OK:
+            self(x, xdot)  # raises the typed error
+            raise SingularityError(f"the tree cannot be assembled at x = {tuple(x)}",  # pragma: no cover
+                                   kind="serial", measure=0.0)
 
 
 class ClosedLoopModel:
@@ -340,6 +319,11 @@ class ClosedLoopModel:
         self._q = np.zeros(self.model.nq)
         self._v = np.zeros(self.model.nv)
         self._tau = np.zeros(self.model.nv)
+        self._q_hot = np.zeros(self.model.nq)  # the float hot paths' tree state (_assemble_floats)
+        self._v_hot = np.zeros(self.model.nv)
+        # step_floats' work array (r4pin._kernels.RK4_WORK) and the tree q, v it holds (views)
+        self._rk4_work = np.zeros(_kernels.RK4_WORK)
+        self._rk4_q, self._rk4_v = self._rk4_work[0:15], self._rk4_work[15:30]
         # r4pin-order position of each Pinocchio coordinate, for the float hot path
         self._to_pin = [int(k) for k in np.argsort(self._idx)]
         self._motor_list = [int(k) for k in self._motor]
@@ -474,14 +458,7 @@ class ClosedLoopModel:
         """ẍ for one state given as float sequences, returned as floats: the
         simulation's hot path (no validation, no numpy arithmetic). Same
         result as :meth:`forward_dynamics`."""
-        if self._leg_major:
-            q_p, v_p = self._scalar.leg_major(x, xdot)
-            q, v = np.array(q_p), np.array(v_p)
-        else:
-            q_r, v_r = self._scalar(x, xdot)
-            order = self._to_pin
-            q = np.array([q_r[k] for k in order])
-            v = np.array([v_r[k] for k in order])
+        q, v = self._assemble_floats(x, xdot)
         tau_tree = self._tau
         m0, m1, m2, m3 = self._motor_list
         if self.friction is None:
@@ -495,6 +472,19 @@ class ClosedLoopModel:
         if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
             self._check_finite(np.array([ax, ay, az]), x)
         return ax, ay, az
+
+    def _assemble_floats(self, x, xdot) -> tuple[np.ndarray, np.ndarray]:
+        """Tree q, v (Pinocchio's order) at a plate state given as float sequences, in the
+        model's own work arrays (overwritten by the next call)."""
+        q, v = self._q_hot, self._v_hot
+        if self._leg_major:
+            self._scalar.assemble_into(tuple(x), tuple(xdot), q, v)
+        else:
+            q_r, v_r = self._scalar(x, xdot)
+            order = self._to_pin
+            q[:] = [q_r[k] for k in order]
+            v[:] = [v_r[k] for k in order]
+        return q, v
 
     def _xddot(self, x, xdot, tau) -> np.ndarray:
         """ẍ for one already-validated state: the hot path of the simulation."""
@@ -555,13 +545,7 @@ class ClosedLoopModel:
             (M as the 6 numbers (a, b, c, d, e, f) of [[a b c] [b d e] [c e f]] [kg],
             c + g (3,) [N]).
         """
-        if self._leg_major:
-            q_p, v_p = self._scalar.leg_major(x, xdot)
-            q, v = np.array(q_p), np.array(v_p)
-        else:
-            q_r, v_r = self._scalar(x, xdot)
-            q = np.array([q_r[k] for k in self._to_pin])
-            v = np.array([v_r[k] for k in self._to_pin])
+        q, v = self._assemble_floats(x, xdot)
         a = pin.constraintDynamics(self.model, self.data, q, v, self._zero_tau, self._cmodels, self._cdatas,
                                    self.prox).tolist()
         p0, p1, p2 = self._plate_list
@@ -630,8 +614,52 @@ class ClosedLoopModel:
         x, xdot, tau = _state(x, xdot, tau)
         if x.ndim != 1:
             raise InvalidInputError("step takes a single state")
-        xn, vn = rk4_floats(self.acceleration, x.tolist(), xdot.tolist(), tau.tolist(), float(dt))
+        if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a positive number of seconds, got {dt!r}")
+        xn, vn = self.step_floats(tuple(x.tolist()), tuple(xdot.tolist()), tau.tolist(), float(dt))
         return np.array(xn), np.array(vn)
+
+    def step_floats(self, x, xdot, tau, h: float, steps: int = 1):
+        """``steps`` RK4 steps of h [s] under a held τ, on float sequences (the simulation's hot
+        path; no validation): exactly ``rk4_floats(self.acceleration, …)`` repeated.
+
+        For r4pin's own (leg-major) URDF without friction, each of the four
+        evaluations is one compiled call (:func:`r4pin._kernels.rk4_stage`:
+        the stage's state and the tree assembled there) and one
+        ``constraintDynamics``; otherwise (and in a subclass that overrides
+        :meth:`acceleration`) it is :meth:`acceleration` four times.
+        """
+        if not self._leg_major or self.friction is not None or type(self).acceleration is not _ACCELERATION:
+            for _ in range(steps):
+                x, xdot = rk4_floats(self.acceleration, x, xdot, tau, h)
+            return x, xdot
+        tau_tree = self._tau
+        m0, m1, m2, m3 = self._motor_list
+        tau_tree[m0], tau_tree[m1], tau_tree[m2], tau_tree[m3] = tau[0], tau[1], tau[2], tau[3]
+        model, data, cmodels, cdatas, prox = self.model, self.data, self._cmodels, self._cdatas, self.prox
+        hot, work, q, v = self._scalar.hot, self._rk4_work, self._rk4_q, self._rk4_v
+        dynamics, begin, stage, end, ok = (pin.constraintDynamics, _kernels.rk4_begin, _kernels.rk4_stage,
+                                           _kernels.rk4_end, _kernels.OK)
+        x, xdot = tuple(x), tuple(xdot)
+        for _ in range(steps):
+            status = begin(hot, x, xdot, work)
+            if status == ok:
+                status = stage(hot, 1, dynamics(model, data, q, v, tau_tree, cmodels, cdatas, prox), h, work)
+            if status == ok:
+                status = stage(hot, 2, dynamics(model, data, q, v, tau_tree, cmodels, cdatas, prox), h, work)
+            if status == ok:
+                status = stage(hot, 3, dynamics(model, data, q, v, tau_tree, cmodels, cdatas, prox), h, work)
+            if status == ok:
+                status, x, xdot = end(dynamics(model, data, q, v, tau_tree, cmodels, cdatas, prox), h, work)
+            if status != ok:  # the step again through acceleration(), which raises the typed error
+                start = tuple(work[30:33].tolist()), tuple(work[33:36].tolist())
+                rk4_floats(self.acceleration, *start, tau, h)
+                raise SingularityError(f"the closed-loop step failed at x = {start[0]}",  # pragma: no cover
+                                       kind="parallel", measure=0.0)
+        return x, xdot
+
+
+_ACCELERATION = ClosedLoopModel.acceleration  # step_floats fuses it unless a subclass overrides it
 
 
 def rk4_step(accel, x, v, tau, dt: float):

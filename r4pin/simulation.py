@@ -19,7 +19,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._fastkin import PointKinematics, SimplifiedPointDynamics, inv_sym3, normal_matrix, rk4_floats
+from . import _kernels
+from ._fastkin import _INV_LIMIT, PointKinematics, SimplifiedPointDynamics, inv_sym3, normal_matrix, rk4_floats
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
 from .kinematics import inverse_jacobian, inverse_kinematics
 from .params import N_LEGS, R4Params
@@ -110,30 +111,32 @@ def simulate(
     ref_pos, ref_vel, ref_acc = (np.ascontiguousarray(a, dtype=float) for a in ref)
     controller_params = getattr(controller, "params", None)
     controller_params = controller_params if isinstance(controller_params, R4Params) else None
-    check_trajectory(ref_pos, times, plant.params, "for the plant", jacobian=False)
-    if controller_params is not None:
-        check_trajectory(ref_pos, times, controller_params, "for the controller's robot")
+    if controller_params is not None and controller_params == plant.params:  # one robot: check it once
+        check_trajectory(ref_pos, times, plant.params, "for the plant and the controller's robot (the same)")
+    else:
+        check_trajectory(ref_pos, times, plant.params, "for the plant", jacobian=False)
+        if controller_params is not None:
+            check_trajectory(ref_pos, times, controller_params, "for the controller's robot")
     metadata = SimulationMetadata(
         trajectory=_describe(trajectory), controller=_describe(controller),
         gains=dict(controller.gains()) if callable(getattr(controller, "gains", None)) else {},
         plant=_describe(plant), plant_params=plant.params, controller_params=controller_params, options=options)
 
-    noise_rows = None
+    noise_rows = np.empty((0, N_LEGS))
     if options.noise_std > 0:
-        noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS)).tolist()
-    step = 2.0 * math.pi / options.quantization if options.quantization else None
+        noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS))
+    step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
+    readings = np.empty((n + 1, N_LEGS))  # q_m,k: what the controller is given, recorded as it is
     kin = PointKinematics(plant.params)
-    accel = _point_dynamics(plant)
+    advance = _plant_stepper(plant, ts / options.substeps, options.substeps)
     limit = float(plant.params.torque_limit)
-    h = ts / options.substeps
-    substeps_range = range(options.substeps)
-    floor, isfinite = math.floor, math.isfinite
+    isfinite = math.isfinite
     times_list = times.tolist()
 
     x = tuple(ref_pos[0].tolist())
     v = (0.0, 0.0, 0.0)
     held = [0.0] * N_LEGS
-    pos, vel, qms, taus = [], [], [], []
+    pos, vel, taus = [], [], []
     saturated = 0
     controller.reset()
     prepare = getattr(controller, "prepare", None)
@@ -142,13 +145,12 @@ def simulate(
     done = 0
     try:
         ndarray, shape4, low = np.ndarray, (N_LEGS,), -limit
+        hot, read, ok = kin.hot, _kernels.read_encoders, _kernels.OK
         for k, t_k, ref_x, ref_v, ref_a in zip(range(n + 1), times_list, ref_pos, ref_vel, ref_acc, strict=True):
-            q = kin.ik(x)
-            if noise_rows is not None:
-                q = [a + b for a, b in zip(q, noise_rows[k], strict=True)]
-            if step is not None:
-                q = [step * floor(a / step + 0.5) for a in q]
-            out = controller(t_k, np.array(q), TrajectorySample(ref_x, ref_v, ref_a))
+            # readings[k] = IK_plant(x) (+ noise, quantised), compiled
+            if read(hot, x, noise_rows, step, readings, k) != ok:
+                kin.ik(x)  # raises UnreachableError
+            out = controller(t_k, readings[k], TrajectorySample(ref_x, ref_v, ref_a))
             tau = out.tolist() if type(out) is ndarray and out.shape == shape4 else _torque_list(out)
             t0, t1, t2, t3 = tau
             if not (low <= t0 <= limit and low <= t1 <= limit and low <= t2 <= limit and low <= t3 <= limit):
@@ -161,29 +163,27 @@ def simulate(
                     elif u < -limit:
                         tau[i] = -limit
                         saturated += 1
-            pos.append(x)
-            vel.append(v)
-            qms.append(q)
-            taus.append(tau)
+            pos += x  # flat lists (a float each): cheaper to append and to turn into arrays
+            vel += v
+            taus += tau
             if k == n:
                 break
             applied, held = (held, tau) if options.delay else (tau, tau)
-            for _ in substeps_range:
-                x, v = rk4_floats(accel, x, v, applied, h)
+            x, v = advance(x, v, applied)
             if not isfinite(x[0] + x[1] + x[2] + v[0] + v[1] + v[2]):
                 raise _Stop(f"the plate state became non-finite: x = {x}, ẋ = {v}")
             if progress is not None and k - done >= _PROGRESS_EVERY:
                 progress(k - done)
                 done = k
     except (_Stop, UnreachableError, SingularityError) as exc:
-        m = len(pos)
-        partial = _result(times[:m], ref_pos[:m], pos, vel, qms, taus, saturated, metadata,
+        m = len(pos) // 3
+        partial = _result(times[:m], ref_pos[:m], pos, vel, readings[:m], taus, saturated, metadata,
                           status=f"diverged at sample {m} (t = {m * ts:.6g} s): {exc}")
         raise SimulationDivergedError(
             f"simulation diverged at sample {m} (t = {m * ts:.6g} s): {exc}", partial, m, m * ts) from exc
     if progress is not None:
         progress(n + 1 - done)
-    return _result(times, ref_pos, pos, vel, qms, taus, saturated, metadata)
+    return _result(times, ref_pos, pos, vel, readings, taus, saturated, metadata)
 
 
 def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian: bool = True) -> None:
@@ -237,6 +237,41 @@ def _torque_list(out) -> list[float]:
     return arr.tolist()
 
 
+def _plant_stepper(plant, h: float, substeps: int):
+    """(x, v, τ) ↦ the plate state after ``substeps`` RK4 steps of h [s] with τ held (float
+    sequences in, tuples out): one compiled call for a plain SimplifiedModel, else RK4 in Python
+    around the plant's float hot path or its forward_dynamics."""
+    if type(plant) is SimplifiedModel:
+        dyn = SimplifiedPointDynamics(plant)
+        kernel, hot, mtot, itot, ok, limit = (_kernels.simplified_rk4, dyn.kin.hot, dyn.mtot, dyn.itot, _kernels.OK,
+                                              _INV_LIMIT)
+
+        def advance(x, v, tau):  # SimplifiedPointDynamics.rk4, without its conversions
+            status, x1, v1 = kernel(hot, mtot, itot, x, v, tuple(tau), h, substeps, limit)
+            if status != ok:
+                dyn.rk4(x, v, tau, h, substeps)  # raises the typed error
+            return x1, v1
+
+        return advance
+    if callable(getattr(plant, "step_floats", None)):  # a model's own fused RK4 (ClosedLoopModel)
+        step_floats = plant.step_floats
+
+        def advance(x, v, tau):
+            return step_floats(x, v, tau, h, substeps)
+
+        return advance
+    accel = _point_dynamics(plant)
+    if substeps == 1:
+        def advance(x, v, tau):
+            return rk4_floats(accel, x, v, tau, h)
+    else:
+        def advance(x, v, tau):
+            for _ in range(substeps):
+                x, v = rk4_floats(accel, x, v, tau, h)
+            return x, v
+    return advance
+
+
 def _point_dynamics(plant):
     """ẍ = f(x, ẋ, Γ) on float sequences: a float fast path when the plant has one, else its forward_dynamics."""
     if type(plant) is SimplifiedModel:
@@ -251,14 +286,14 @@ def _point_dynamics(plant):
     return accel
 
 
-def _result(times, ref_pos, pos, vel, qms, taus, saturated, metadata, status="completed") -> SimulationResult:
+def _result(times, ref_pos, pos, vel, readings, taus, saturated, metadata, status="completed") -> SimulationResult:
     if status != "completed":
         metadata = dataclasses.replace(metadata, status=status)
 
-    def arr(rows, width):
-        return np.array(rows, dtype=float).reshape(len(rows), width)
+    def arr(flat, width):
+        return np.array(flat, dtype=float).reshape(len(flat) // width, width)
 
-    return SimulationResult(t=times, x_desired=ref_pos, x=arr(pos, 3), xdot=arr(vel, 3), q_measured=arr(qms, N_LEGS),
+    return SimulationResult(t=times, x_desired=ref_pos, x=arr(pos, 3), xdot=arr(vel, 3), q_measured=readings.copy(),
                             tau=arr(taus, N_LEGS), saturation_count=saturated, metadata=metadata)
 
 

@@ -1,10 +1,17 @@
 """The hot-path versions against the reference implementations they replace (issue 7).
 
-Fused float functions must do exactly the same floating-point operations as
-the plain ones: compared bit for bit. Vectorised reference tables and the
+Fused float functions (compiled with numba, r4pin._kernels) must do exactly
+the same floating-point operations as the plain ones: compared bit for bit,
+and whole runs compared bit for bit with the same kernels run as plain
+Python (NUMBA_DISABLE_JIT=1). Vectorised reference tables and the
 closed-loop model's float task-space terms take other routes to the same
 numbers: compared to 1e-12. No timings are asserted anywhere.
 """
+
+import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -19,6 +26,7 @@ from r4pin import (
     Spiral,
     TrajectorySample,
     UnreachableError,
+    _kernels,
     simulate,
 )
 from r4pin._fastkin import (
@@ -28,6 +36,7 @@ from r4pin._fastkin import (
     inv_sym3,
     joint_state_table,
     normal_matrix,
+    rk4_floats,
     sym_mul,
 )
 from r4pin.bench import run_bench
@@ -110,11 +119,88 @@ def test_fast_paths_refuse_unreachable_states_with_the_typed_error(closed):
     far, still = [0.6, 0.0, -0.5], [0.0, 0.0, 0.0]
     dyn = SimplifiedPointDynamics(SimplifiedModel(P))
     calls = [lambda: closed.point_terms(far, still), lambda: closed.acceleration(far, still, [0.0] * 4),
+             lambda: closed.step_floats(far, still, [0.0] * 4, 1e-4),
              lambda: dyn.acceleration(far, still, [0.0] * 4), lambda: dyn.mass_bias(far, still),
+             lambda: dyn.rk4(far, still, [0.0] * 4, 1e-4, 2),
              lambda: PointKinematics(P).rows_and_normal(far), lambda: PointKinematics(P).ik(far)]
     for call in calls:
         with pytest.raises(UnreachableError):
             call()
+
+
+@ROBOTS
+def test_compiled_ik_is_the_plain_one_bit_for_bit(p, rng):
+    kin = PointKinematics(p)
+    for x in workspace_points(rng, 300).tolist():
+        assert kin.ik(x) == kin.ik_reference(x)
+
+
+@ROBOTS
+def test_compiled_rk4_steps_are_rk4_floats_bit_for_bit(p, rng):
+    model = ClosedLoopModel(p)
+    dyn = SimplifiedPointDynamics(SimplifiedModel(p, itot=0.012))
+    for x, v in zip(*_states(rng, 40), strict=True):
+        x, v, tau = tuple(x.tolist()), tuple(v.tolist()), rng.normal(0, 5, 4).tolist()
+        assert model.step_floats(x, v, tau, 1e-4) == rk4_floats(model.acceleration, x, v, tau, 1e-4)
+        two = rk4_floats(dyn._reference_acceleration, *rk4_floats(dyn._reference_acceleration, x, v, tau, 1e-4),
+                         tau, 1e-4)
+        assert dyn.rk4(x, v, tau, 1e-4, 2) == two
+
+
+def test_closed_loop_step_of_a_subclass_uses_its_acceleration(rng):
+    class Damped(ClosedLoopModel):
+        def acceleration(self, x, xdot, tau):
+            a = super().acceleration(x, xdot, tau)
+            return tuple(ai - 10.0 * vi for ai, vi in zip(a, xdot, strict=True))
+
+    model, plain = Damped(P), ClosedLoopModel(P)
+    x, v = (0.01, -0.02, -0.45), (0.5, 0.2, -0.3)
+    assert model.step_floats(x, v, [1.0] * 4, 1e-4) == rk4_floats(model.acceleration, x, v, [1.0] * 4, 1e-4)
+    assert model.step_floats(x, v, [1.0] * 4, 1e-4) != plain.step_floats(x, v, [1.0] * 4, 1e-4)
+
+
+def test_encoder_readings_are_ik_plus_noise_rounded_to_counts(rng):
+    kin = PointKinematics(P)
+    step = 2.0 * math.pi / 2**17
+    xs = workspace_points(rng, 60).tolist()
+    noise = rng.normal(0.0, 1e-4, (len(xs), 4))
+    out = np.empty((len(xs), 4))
+    for k, x in enumerate(xs):
+        assert _kernels.read_encoders(kin.hot, tuple(x), noise, step, out, k) == _kernels.OK
+        expected = [step * math.floor((q + n) / step + 0.5) for q, n in zip(kin.ik_reference(x), noise[k].tolist(),
+                                                                             strict=True)]
+        assert out[k].tolist() == expected
+        assert _kernels.read_encoders(kin.hot, tuple(x), np.empty((0, 4)), 0.0, out, k) == _kernels.OK
+        assert out[k].tolist() == kin.ik_reference(x)
+    assert _kernels.read_encoders(kin.hot, (0.6, 0.0, -0.5), noise, step, out, 0) == _kernels.UNREACHABLE
+
+
+_SAME_CODE_AS_PYTHON = """
+import sys
+import numpy as np
+from r4pin import ClosedLoopModel, ComputedTorque, DualSpace, R4Params, SimplifiedModel, Spiral, simulate
+p = R4Params()
+short = Spiral(ramp_start=0.0, ramp_duration=0.3, duration=0.3)
+runs = [simulate(short, DualSpace(p, preload=5.0), SimplifiedModel(p), duration=0.02, quantization=2**17,
+                 noise=1e-5, seed=3),
+        simulate(short, ComputedTorque(SimplifiedModel(p)), SimplifiedModel(p), duration=0.02, substeps=2),
+        simulate(short, ComputedTorque(ClosedLoopModel(p)), ClosedLoopModel(p), duration=0.003),
+        simulate(short, DualSpace(p), ClosedLoopModel(p), duration=0.003)]
+np.save(sys.argv[1], np.vstack([np.hstack([r.x, r.xdot, r.tau, r.q_measured]) for r in runs]))
+"""
+
+
+def test_compiled_runs_are_the_same_code_run_as_python_bit_for_bit(tmp_path):
+    """numba compiles without fast-math: same IEEE operations, same order, same bits (no FMA
+    contraction, same libm) as the kernels executed by the interpreter."""
+    outputs = []
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit == "0" else "0")
+        path = tmp_path / f"jit{jit}.npy"
+        subprocess.run([sys.executable, "-c", _SAME_CODE_AS_PYTHON, str(path)], env=env, check=True, timeout=600)
+        outputs.append(np.load(path))
+    assert outputs[0].shape == outputs[1].shape
+    assert np.array_equal(outputs[0], outputs[1])
 
 
 # ------------------------------------------------------------------ other routes: 1e-12

@@ -28,12 +28,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._fastkin import PointKinematics, inv_sym3, null_vector
-from ..errors import InvalidParameterError
+from .. import _kernels
+from .._fastkin import _INV_LIMIT as INVERSE_LIMIT
+from .._fastkin import PointKinematics, inv_sym3, normal_matrix, null_vector
+from ..errors import InvalidParameterError, SingularityError
 from ..params import R4Params
 from ..trajectories import TrajectorySample
 
 __all__ = ["Controller", "PlateEstimate", "JointReference", "check_gain"]
+
+#: FK of the plate estimate: step length [m] at which Gauss–Newton stops, and its iteration cap
+FK_TOLERANCE = 1e-10
+FK_ITERATIONS = 50
 
 
 class PlateEstimate(NamedTuple):
@@ -98,7 +104,7 @@ class Controller(ABC):
         self.sample_time = float(ts)
         self.preload = float(preload)
         self._kin = PointKinematics(self.params)
-        self._x_hist = ()
+        self._state = np.zeros(_kernels.STATE_SIZE)
         self._table = None
 
     def reset(self) -> None:
@@ -106,7 +112,9 @@ class Controller(ABC):
 
         Subclasses that keep state extend this and call ``super().reset()``.
         """
-        self._x_hist = ()  # the last two FK estimates, newest first
+        # the per-run state the compiled kernels update in place (r4pin._kernels.STATE_SIZE):
+        # the last two FK estimates, the integral, the previous error, the previous estimate
+        self._state = np.zeros(_kernels.STATE_SIZE)
         self._table = None  # a _ReferenceTable from prepare()
 
     def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
@@ -173,20 +181,28 @@ class Controller(ABC):
 
     # float versions ---------------------------------------------------
     def _estimate(self, qm):
-        """(x_m, rows of Jm(x_m), (JmᵀJm)⁻¹ as 6 numbers) from the readings ``qm``.
+        """(x_m, rows of Jm(x_m), (JmᵀJm)⁻¹ as 6 numbers) from the readings ``qm`` (4 floats).
 
-        FK is warm-started from the last estimate extrapolated linearly.
+        FK is warm-started from the last estimate extrapolated linearly
+        (compiled: :func:`r4pin._kernels.estimate`).
         """
-        kin, hist = self._kin, self._x_hist
-        if len(hist) == 2:
-            (a0, a1, a2), (b0, b1, b2) = hist
-            guess = (2.0 * a0 - b0, 2.0 * a1 - b1, 2.0 * a2 - b2)
-        else:
-            guess = hist[0] if hist else None
-        x = kin.fk(qm, guess)
-        self._x_hist = (x, hist[0]) if hist else (x,)
-        rows, normal = kin.rows_and_normal(x)
-        return x, rows, inv_sym3(normal)
+        q0, q1, q2, q3 = qm
+        status, x, rows, ninv = _kernels.estimate(self._kin.hot, self._state, q0, q1, q2, q3, FK_TOLERANCE,
+                                                  FK_ITERATIONS, INVERSE_LIMIT)
+        if status != _kernels.OK:
+            self._raise_estimate(qm)
+        return x, [tuple(r) for r in rows.tolist()], ninv
+
+    def _raise_estimate(self, qm):
+        """Evaluate the estimate the kernels refused in plain Python, which raises the typed error."""
+        st = self._state
+        held = st[6]
+        guess = None if held == 0 else ((2.0 * st[0] - st[3], 2.0 * st[1] - st[4], 2.0 * st[2] - st[5])
+                                        if held == 2 else (st[0], st[1], st[2]))
+        x = self._kin.fk(qm, guess, FK_TOLERANCE, FK_ITERATIONS)
+        inv_sym3(normal_matrix(self._kin.jacobian_rows(x)))
+        raise SingularityError(f"the plate estimate failed at q_m = {tuple(qm)}",  # pragma: no cover
+                               kind="parallel", measure=0.0)
 
     def _distribute(self, f, rows, ninv) -> list[float]:
         """Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, plus the preload, as a list of 4 floats."""
@@ -207,39 +223,30 @@ class _ReferenceTable:
     """Per-sample rows precomputed by :meth:`Controller.prepare`, handed out in order.
 
     ``data`` is (N, 1 + m): column 0 the sample instant, then m precomputed
-    numbers. :meth:`row` gives row k as a list of floats when called with
-    t = times[k] for the next k and a reference sample taken from the arrays
-    that were prepared (a view of the same position array); otherwise None,
-    and the caller computes the sample itself. Rows are converted to Python
-    floats a block at a time (fast, and little memory on long runs).
+    numbers. :meth:`index` gives k when called with t = times[k] for the
+    next k and a reference sample taken from the arrays that were prepared
+    (a view of the same position array); otherwise −1, and the caller
+    computes the sample itself.
     """
 
-    __slots__ = ("data", "owner", "tag", "next", "block", "start", "n")
-    _BLOCK = 1024
+    __slots__ = ("data", "owner", "tag", "next", "times", "n")
 
     def __init__(self, data: np.ndarray, position: np.ndarray, tag=None):
-        self.data = data
+        self.data = np.ascontiguousarray(data, dtype=float)
         self.owner = position if position.base is None else position.base
         self.tag = tag  # what the rows were computed for (e.g. the feedforward switch)
         self.next = 0
-        self.start = 0
-        self.block = data[: self._BLOCK].tolist()
+        self.times = self.data[:, 0].tolist()
         self.n = len(data)
 
-    def row(self, t: float, reference) -> list[float] | None:
+    def index(self, t: float, reference) -> int:
         k = self.next
-        block = self.block
-        i = k - self.start
-        if i >= len(block):
-            if k >= self.n:
-                return None
-            self.start, i = k, 0
-            self.block = block = self.data[k:k + self._BLOCK].tolist()
-        row = block[i]
+        if k >= self.n:
+            return -1
         try:
-            if row[0] != t or reference.position.base is not self.owner:
-                return None
+            if self.times[k] != t or reference.position.base is not self.owner:
+                return -1
         except AttributeError:  # not an array: not a sample of the prepared reference
-            return None
+            return -1
         self.next = k + 1
-        return row
+        return k

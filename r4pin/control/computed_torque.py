@@ -6,10 +6,12 @@ import sys
 
 import numpy as np
 
+from .. import _kernels
 from .._fastkin import SimplifiedPointDynamics, inv_sym3, normal_matrix, sym_mul
+from ..params import N_LEGS
 from ..simplified import SimplifiedModel
 from ..trajectories import TrajectorySample
-from .base import Controller, _floats, check_gain
+from .base import FK_ITERATIONS, FK_TOLERANCE, INVERSE_LIMIT, Controller, _floats, check_gain
 
 __all__ = ["ComputedTorque"]
 
@@ -55,18 +57,13 @@ class ComputedTorque(Controller):
         self.kd = check_gain(p.kd / mtot if kd is None else kd, "kd")
         self._fast = SimplifiedPointDynamics(model) if type(model) is SimplifiedModel else None
         self._point_terms = model.point_terms if _is_closed_loop_model(model) else None
+        self._rows = np.zeros((N_LEGS, 3))  # Jm(x_m), written by the kernel each sample
         self.reset()
-
-    def reset(self) -> None:
-        super().reset()
-        self._integral = (0.0, 0.0, 0.0)
-        self._error = None
-        self._x_prev = None
 
     @property
     def integral(self) -> np.ndarray:
         """(3,) ∫e dt [m·s] so far."""
-        return np.array(self._integral)
+        return self._state[7:10].copy()
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload}
@@ -96,33 +93,27 @@ class ComputedTorque(Controller):
         return np.array(self._distribute(f, rows, inv_sym3(normal_matrix(rows))))
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        ts = self.sample_time
-        x, rows, ninv = self._estimate(_floats(q_measured))
-        x0, x1, x2 = x
-        prev_x, self._x_prev = self._x_prev, x
-        v = (0.0, 0.0, 0.0) if prev_x is None else ((x0 - prev_x[0]) / ts, (x1 - prev_x[1]) / ts,
-                                                    (x2 - prev_x[2]) / ts)
-        xd0, xd1, xd2 = reference.position.tolist()
-        e = [xd0 - x0, xd1 - x1, xd2 - x2]
-        e0, e1, e2 = e
-        i0, i1, i2 = self._integral
-        self._integral = i0, i1, i2 = i0 + ts * e0, i1 + ts * e1, i2 + ts * e2
-        prev_e, self._error = self._error, e
-        kp, ki = self.kp, self.ki
-        a0, a1, a2 = reference.acceleration.tolist()
-        acc = (a0 + kp * e0 + ki * i0, a1 + kp * e1 + ki * i1, a2 + kp * e2 + ki * i2)
-        if prev_e is not None:
-            kd = self.kd / ts
-            acc = (acc[0] + kd * (e0 - prev_e[0]), acc[1] + kd * (e1 - prev_e[1]), acc[2] + kd * (e2 - prev_e[2]))
-        f = self._force(x, v, acc)
-        if self.preload:
-            return np.array(self._distribute(f, rows, ninv))
-        a, b, c, d, e_, g = ninv  # Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, as _distribute
-        f0, f1, f2 = f
-        w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e_ * f2, c * f0 + e_ * f1 + g * f2
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = rows
-        return np.array([r00 * w0 + r01 * w1 + r02 * w2, r10 * w0 + r11 * w1 + r12 * w2,
-                         r20 * w0 + r21 * w1 + r22 * w2, r30 * w0 + r31 * w1 + r32 * w2])
+        qm = _floats(q_measured)
+        q0, q1, q2, q3 = qm
+        xd0, xd1, xd2 = _floats(reference.position)
+        a0, a1, a2 = _floats(reference.acceleration)
+        gains = (self.kp, self.ki, self.kd, self.sample_time, self.preload)
+        fast = self._fast
+        if fast is not None:  # the whole sample compiled (r4pin._kernels)
+            status, tau = _kernels.computed_torque_simplified(
+                self._kin.hot, gains, self._state, xd0, xd1, xd2, a0, a1, a2, q0, q1, q2, q3, FK_TOLERANCE,
+                FK_ITERATIONS, INVERSE_LIMIT, fast.mtot, fast.itot)
+            if status != _kernels.OK:
+                self._raise_estimate(qm)
+            return tau
+        rows = self._rows
+        status, x, v, acc, ninv = _kernels.computed_torque_acceleration(
+            self._kin.hot, gains, self._state, xd0, xd1, xd2, a0, a1, a2, q0, q1, q2, q3, FK_TOLERANCE,
+            FK_ITERATIONS, INVERSE_LIMIT, rows)
+        if status != _kernels.OK:
+            self._raise_estimate(qm)
+        f0, f1, f2 = self._force(x, v, acc)
+        return _kernels.distribute(rows, ninv, f0, f1, f2, self.preload)
 
 
 def _is_closed_loop_model(model) -> bool:

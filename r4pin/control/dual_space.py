@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _kernels
 from .._fastkin import ik_table, joint_state_table
 from ..params import R4Params
 from ..trajectories import TrajectorySample
-from .base import Controller, _floats, _ReferenceTable, check_gain
+from .base import FK_ITERATIONS, FK_TOLERANCE, INVERSE_LIMIT, Controller, _floats, _ReferenceTable, check_gain
 
 __all__ = ["DualSpace", "CartesianPID"]
 
@@ -59,20 +60,15 @@ class DualSpace(Controller):
         kwargs.setdefault("params", model.params)
         return cls(kffc=model.mtot, kffa=model.itot, **kwargs)
 
-    def reset(self) -> None:
-        super().reset()
-        self._integral = (0.0, 0.0, 0.0)
-        self._error = None
-
     @property
     def integral(self) -> np.ndarray:
         """(3,) ∫e dt ≈ Ts·Σ e_j [m·s] so far."""
-        return np.array(self._integral)
+        return self._state[7:10].copy()
 
     @property
     def error(self) -> np.ndarray | None:
         """(3,) the last Cartesian error e_k = H·(q_d − q_m) [m] (None before the first sample)."""
-        return None if self._error is None else np.array(self._error)
+        return self._state[10:13].copy() if self._state[13] else None
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "kffc": self.kffc, "kffa": self.kffa,
@@ -100,54 +96,32 @@ class DualSpace(Controller):
         self._table = _ReferenceTable(np.column_stack([times, qd, acc, qdd]), reference.position, feedforward)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        kin, ts = self._kin, self.sample_time
         qm = _floats(q_measured)
-        _, rows, ninv = self._estimate(qm)
+        q0, q1, q2, q3 = qm
         table = self._table
-        row = table.row(t, reference) if table is not None and table.tag == bool(self.kffa) else None
-        if row is not None:
-            qd, ad, qdd = row[1:5], row[5:8], row[8:12]
+        k = table.index(t, reference) if table is not None and table.tag == bool(self.kffa) else -1
+        if k >= 0:
+            refs = table.data
         else:
-            xd = reference.position.tolist()
-            ad = reference.acceleration.tolist()
-            if self.kffa:  # q_d, Jm(x_d) and J̇m(x_d)·ẋ_d from one evaluation of the legs
-                qd, rows_d, jd = kin.joint_state(xd, reference.velocity.tolist())
-                qdd = [r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j for (r0, r1, r2), j in zip(rows_d, jd, strict=True)]
-            else:
-                qd = kin.ik(xd)
-        # Jmᵀ·(q_d − q_m), accumulated leg by leg from 0.0; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m)
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = rows
-        qd0, qd1, qd2, qd3 = qd
-        qm0, qm1, qm2, qm3 = qm
-        dq0, dq1, dq2, dq3 = qd0 - qm0, qd1 - qm1, qd2 - qm2, qd3 - qm3
-        g0 = 0.0 + r00 * dq0 + r10 * dq1 + r20 * dq2 + r30 * dq3
-        g1 = 0.0 + r01 * dq0 + r11 * dq1 + r21 * dq2 + r31 * dq3
-        g2 = 0.0 + r02 * dq0 + r12 * dq1 + r22 * dq2 + r32 * dq3
-        a, b, c, d, e_, f_ = ninv
-        e0, e1, e2 = a * g0 + b * g1 + c * g2, b * g0 + d * g1 + e_ * g2, c * g0 + e_ * g1 + f_ * g2
-        i0, i1, i2 = self._integral
-        i0, i1, i2 = i0 + ts * e0, i1 + ts * e1, i2 + ts * e2
-        self._integral = (i0, i1, i2)
-        prev = self._error
-        self._error = (e0, e1, e2)
-        kp, ki, kffc = self.kp, self.ki, self.kffc
-        ad0, ad1, ad2 = ad
-        f0, f1, f2 = kp * e0 + ki * i0 + kffc * ad0, kp * e1 + ki * i1 + kffc * ad1, kp * e2 + ki * i2 + kffc * ad2
-        if prev is not None:
-            kd = self.kd / ts
-            p0, p1, p2 = prev
-            f0, f1, f2 = f0 + kd * (e0 - p0), f1 + kd * (e1 - p1), f2 + kd * (e2 - p2)
-        if self.preload:
-            tau = self._distribute((f0, f1, f2), rows, ninv)
-        else:  # Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, as _distribute
-            w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e_ * f2, c * f0 + e_ * f1 + f_ * f2
-            tau = [r00 * w0 + r01 * w1 + r02 * w2, r10 * w0 + r11 * w1 + r12 * w2,
-                   r20 * w0 + r21 * w1 + r22 * w2, r30 * w0 + r31 * w1 + r32 * w2]
-        if self.kffa:
-            kffa = self.kffa
-            d0, d1, d2, d3 = qdd
-            tau = [tau[0] + kffa * d0, tau[1] + kffa * d1, tau[2] + kffa * d2, tau[3] + kffa * d3]
-        return np.array(tau)
+            refs, k = self._reference_row(t, reference), 0
+        status, tau = _kernels.dual_space(
+            self._kin.hot, (self.kp, self.ki, self.kd, self.kffc, self.kffa, self.sample_time, self.preload),
+            self._state, refs, k, q0, q1, q2, q3, FK_TOLERANCE, FK_ITERATIONS, INVERSE_LIMIT)
+        if status != _kernels.OK:
+            self._raise_estimate(qm)
+        return tau
+
+    def _reference_row(self, t: float, reference: TrajectorySample) -> np.ndarray:
+        """(1, 12): t, q_d = IK(x_d), ẍ_d and (with feedforward) q̈_d = Jm(x_d)·ẍ_d + J̇m(x_d)·ẋ_d,
+        as :meth:`prepare` has them, for one sample."""
+        xd = _floats(reference.position)
+        ad = _floats(reference.acceleration)
+        if self.kffa:  # q_d, Jm(x_d) and J̇m(x_d)·ẋ_d from one evaluation of the legs
+            qd, rows_d, jd = self._kin.joint_state(xd, _floats(reference.velocity))
+            qdd = [r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j for (r0, r1, r2), j in zip(rows_d, jd, strict=True)]
+        else:
+            qd, qdd = self._kin.ik(xd), [0.0] * 4
+        return np.array([[t, *qd, *ad, *qdd]])
 
 
 class CartesianPID(DualSpace):
