@@ -286,16 +286,26 @@ def _find(s, case, controller, plant, kffa=0.012, itot=0.012):
     return None
 
 
+def _label(models: dict, itot: str) -> str:
+    """The key of ``models`` for the simplified model with Itot = ``itot`` (e.g. "0.012 (paper)")."""
+    found = [k for k in models if k.split()[0] == itot]
+    if len(found) != 1:
+        raise KeyError(f"no single simplified model with Itot {itot} among {list(models)}")
+    return found[0]
+
+
 def _headlines(s):
     fid = s["fidelity"]
     out = []
     acc = fid["acceleration"]["models"]
-    labels = list(acc)
-    med = {lab: 100 * acc[lab]["vs_closed_loop_no_gravity"]["median"] for lab in labels}
-    mx = {lab: 100 * acc[lab]["vs_closed_loop_no_gravity"]["max"] for lab in labels}
+    # by label, never by position: the summary's key order is not fixed (workers finish in any
+    # order, and summary.json is written with sorted keys)
+    paper, table2 = _label(acc, "0.012"), _label(acc, "0.0093")
+    med = {lab: 100 * acc[lab]["vs_closed_loop_no_gravity"]["median"] for lab in acc}
+    mx = {lab: 100 * acc[lab]["vs_closed_loop_no_gravity"]["max"] for lab in acc}
     out.append("Forward dynamics: the paper's simplified model (Itot 0.012) is off the closed-loop model by "
-               f"{med[labels[0]]:.1f} % (median) to {mx[labels[0]]:.1f} % (max) in plate acceleration; with Table 2's "
-               f"Itot 0.0093 by {med[labels[1]]:.1f} % to {mx[labels[1]]:.1f} %.")
+               f"{med[paper]:.1f} % (median) to {mx[paper]:.1f} % (max) in plate acceleration; with Table 2's "
+               f"Itot 0.0093 by {med[table2]:.1f} % to {mx[table2]:.1f} %.")
     fit = fid["fit"]["mass_matrix"]
     out.append(f"The closed-loop mass matrix is best fitted by Mtot = {fit['mtot']:.3f} kg and Itot = "
                f"{fit['itot']:.4f} kg·m² (residual {100 * fit['relative_residual']:.1f} %): close to Table 2's 0.0093, "

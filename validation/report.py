@@ -290,7 +290,8 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
-    atomic_write_text(out / "report.md", render(summary, timing))
+    # render what summary.json holds (sorted keys), so the report's row order is fixed too
+    atomic_write_text(out / "report.md", render(json.loads(json.dumps(summary, sort_keys=True)), timing))
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     atomic_write_text(out / "timing.json", json.dumps(_round(timing, 4), indent=1, sort_keys=True) + "\n")
     return summary

@@ -156,7 +156,7 @@ class Controller(ABC):
 
     # ------------------------------------------------------------------
     # helpers for controllers (NumPy in, NumPy out; the built-in
-    # controllers use the float versions below to stay fast)
+    # controllers run their whole sample in one compiled kernel, r4pin._kernels)
     def measure(self, q_measured) -> PlateEstimate:
         """x_m = FK(q_m) (warm-started from the previous samples), Jm and H at x_m."""
         x, rows, ninv = self._estimate(_floats(q_measured))
@@ -179,7 +179,7 @@ class Controller(ABC):
             tau = tau + self.preload * np.array(null_vector(estimate.jm.tolist()))
         return tau
 
-    # float versions ---------------------------------------------------
+    # float versions (the estimate through the compiled kernel) -------------
     def _estimate(self, qm):
         """(x_m, rows of Jm(x_m), (JmᵀJm)⁻¹ as 6 numbers) from the readings ``qm`` (4 floats).
 
