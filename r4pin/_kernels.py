@@ -63,28 +63,40 @@ def ik(hot, x0, x1, x2):
 
 
 @njit(cache=True)
+def _leg(hot, i, x0, x1, x2):
+    """Leg i at IK(x), from the IK triangle (PointKinematics._leg_terms): (status, d = C − B,
+    s = ∂B/∂q, the arm's x, y (B − A = (ax, ay, −ls)), li·sin q = ls, d·s)."""
+    ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol = hot[i]
+    px, py, cz = x0 + ox, x1 + oy, x2 + oz
+    pa = px * ux + py * uy
+    pb = px * tx + py * ty
+    r2 = pa * pa + cz * cz
+    k = (r2 + pb * pb + lili - LiLi) / two_li
+    r = math.sqrt(r2)
+    cos_psi = k / r if r2 > 0.0 else 2.0
+    if not -1.0 <= cos_psi <= 1.0:
+        return UNREACHABLE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
+    cos_phi, sin_phi = pa / r, cz / r
+    lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
+    ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
+    ax, ay = lc * ux, lc * uy
+    dx, dy, dz = px - ax, py - ay, cz + ls
+    sx, sy, sz = -ls * ux, -ls * uy, -lc
+    ds = dx * sx + dy * sy + dz * sz
+    if abs(ds) < tol:
+        return SERIAL, dx, dy, dz, sx, sy, sz, ax, ay, ls, ds
+    return OK, dx, dy, dz, sx, sy, sz, ax, ay, ls, ds
+
+
+@njit(cache=True)
 def _rows_and_normal(hot, x0, x1, x2, rows):
     """Rows of Jm(x) into ``rows`` (4, 3) and JmᵀJm as 6 numbers: PointKinematics.rows_and_normal."""
     a = b = c = d = e = f = 0.0
     for i in range(4):
-        ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol = hot[i]
-        px, py, cz = x0 + ox, x1 + oy, x2 + oz
-        pa = px * ux + py * uy
-        pb = px * tx + py * ty
-        r2 = pa * pa + cz * cz
-        k = (r2 + pb * pb + lili - LiLi) / two_li
-        r = math.sqrt(r2)
-        cos_psi = k / r if r2 > 0.0 else 2.0
-        if not -1.0 <= cos_psi <= 1.0:
-            return UNREACHABLE, (a, b, c, d, e, f)
-        sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
-        cos_phi, sin_phi = pa / r, cz / r
-        lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-        ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-        dx, dy, dz = px - lc * ux, py - lc * uy, cz + ls
-        ds = dx * (-ls * ux) + dy * (-ls * uy) + dz * -lc
-        if abs(ds) < tol:
-            return SERIAL, (a, b, c, d, e, f)
+        status, dx, dy, dz, _, _, _, _, _, _, ds = _leg(hot, i, x0, x1, x2)
+        if status != OK:
+            return status, (a, b, c, d, e, f)
         j0, j1, j2 = dx / ds, dy / ds, dz / ds
         rows[i, 0] = j0
         rows[i, 1] = j1
@@ -314,34 +326,19 @@ def dual_space(hot, gains, st, refs, k, q0, q1, q2, q3, fk_tol, fk_iterations, l
 
 
 @njit(cache=True)
-def _mass_bias(hot, mtot, itot, x0, x1, x2, v0, v1, v2):
-    """(status, M (6 numbers), c (3)): SimplifiedPointDynamics.mass_bias."""
-    a = b = c = d = e = f = c0 = c1 = c2 = 0.0
+def _simplified_sums(hot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3):
+    """One pass over the legs at (x, v) with torques τ: (status, JmᵀJm (6), Jmᵀ·J̇m·ẋ (3), Jmᵀ·τ (3)),
+    the sums of SimplifiedPointDynamics.terms in its order."""
+    a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
     for i in range(4):
-        ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol = hot[i]
-        px, py, cz = x0 + ox, x1 + oy, x2 + oz
-        pa = px * ux + py * uy
-        pb = px * tx + py * ty
-        r2 = pa * pa + cz * cz
-        k = (r2 + pb * pb + lili - LiLi) / two_li
-        r = math.sqrt(r2)
-        cos_psi = k / r if r2 > 0.0 else 2.0
-        if not -1.0 <= cos_psi <= 1.0:
-            return UNREACHABLE, (a, b, c, d, e, f), (c0, c1, c2)
-        sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
-        cos_phi, sin_phi = pa / r, cz / r
-        lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-        ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-        ax, ay = lc * ux, lc * uy
-        dx, dy, dz = px - ax, py - ay, cz + ls
-        sx, sy, sz = -ls * ux, -ls * uy, -lc
-        ds = dx * sx + dy * sy + dz * sz
-        if abs(ds) < tol:
-            return SERIAL, (a, b, c, d, e, f), (c0, c1, c2)
+        t = t0 if i == 0 else (t1 if i == 1 else (t2 if i == 2 else t3))
+        status, dx, dy, dz, sx, sy, sz, ax, ay, ls, ds = _leg(hot, i, x0, x1, x2)
+        if status != OK:
+            return status, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
         j0, j1, j2 = dx / ds, dy / ds, dz / ds
         qd = j0 * v0 + j1 * v1 + j2 * v2
         ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
-        jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
+        jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds  # (J̇m·ẋ)_i
         a += j0 * j0
         b += j0 * j1
         c += j0 * j2
@@ -351,7 +348,17 @@ def _mass_bias(hot, mtot, itot, x0, x1, x2, v0, v1, v2):
         c0 += j0 * jd
         c1 += j1 * jd
         c2 += j2 * jd
-    return OK, (mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f), \
+        f0 += j0 * t
+        f1 += j1 * t
+        f2 += j2 * t
+    return OK, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
+
+
+@njit(cache=True)
+def _mass_bias(hot, mtot, itot, x0, x1, x2, v0, v1, v2):
+    """(status, M (6 numbers), c (3)): SimplifiedPointDynamics.mass_bias."""
+    status, (a, b, c, d, e, f), (c0, c1, c2), _ = _simplified_sums(hot, x0, x1, x2, v0, v1, v2, 0.0, 0.0, 0.0, 0.0)
+    return status, (mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f), \
         (itot * c0, itot * c1, itot * c2)
 
 
@@ -422,45 +429,10 @@ def distribute(rows, ninv, f0, f1, f2, preload):
 @njit(cache=True)
 def _simplified_acceleration(hot, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, limit):
     """(status, ẍ) of eq. (7): SimplifiedPointDynamics.acceleration."""
-    a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
-    for i in range(4):
-        ux, uy, tx, ty, ox, oy, oz, li, Li, lili, LiLi, two_li, tol = hot[i]
-        t = t0 if i == 0 else (t1 if i == 1 else (t2 if i == 2 else t3))
-        px, py, cz = x0 + ox, x1 + oy, x2 + oz
-        pa = px * ux + py * uy
-        pb = px * tx + py * ty
-        r2 = pa * pa + cz * cz
-        k = (r2 + pb * pb + lili - LiLi) / two_li
-        r = math.sqrt(r2)
-        cos_psi = k / r if r2 > 0.0 else 2.0
-        if not -1.0 <= cos_psi <= 1.0:
-            return UNREACHABLE, 0.0, 0.0, 0.0
-        sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
-        cos_phi, sin_phi = pa / r, cz / r
-        lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
-        ls = -li * (sin_phi * cos_psi + cos_phi * sin_psi)
-        ax, ay = lc * ux, lc * uy
-        dx, dy, dz = px - ax, py - ay, cz + ls
-        sx, sy, sz = -ls * ux, -ls * uy, -lc
-        ds = dx * sx + dy * sy + dz * sz
-        if abs(ds) < tol:
-            return SERIAL, 0.0, 0.0, 0.0
-        j0, j1, j2 = dx / ds, dy / ds, dz / ds
-        qd = j0 * v0 + j1 * v1 + j2 * v2
-        ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd
-        jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay + dz * -ls)) / ds
-        a += j0 * j0
-        b += j0 * j1
-        c += j0 * j2
-        d += j1 * j1
-        e += j1 * j2
-        f += j2 * j2
-        c0 += j0 * jd
-        c1 += j1 * jd
-        c2 += j2 * jd
-        f0 += j0 * t
-        f1 += j1 * t
-        f2 += j2 * t
+    status, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2) = _simplified_sums(hot, x0, x1, x2, v0, v1, v2,
+                                                                              t0, t1, t2, t3)
+    if status != OK:
+        return status, 0.0, 0.0, 0.0
     ok, m = _inv_sym3((mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f), limit)
     if not ok:
         return PARALLEL, 0.0, 0.0, 0.0
