@@ -60,6 +60,8 @@ def simulate(
             Its optional ``prepare(times, reference)`` hook is called once,
             after ``reset()``, with all sample instants and the whole
             reference ((N,) and (N, 3) arrays; see ``Controller.prepare``).
+            The readings q_m,k it is given are a row of the run's record of
+            readings: read them, do not modify them in place.
         plant: a dynamic model with ``forward_dynamics(x, xdot, tau)`` and
             ``params`` (:class:`r4pin.SimplifiedModel`, or the closed-loop
             model). A plain ``SimplifiedModel`` is integrated through an
