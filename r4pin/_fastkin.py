@@ -41,7 +41,7 @@ _TWO_PI = 2.0 * math.pi
 _atan2, _acos, _sqrt, _cos, _sin = math.atan2, math.acos, math.sqrt, math.cos, math.sin
 
 #: det threshold of inv_sym3, relative to (trace/3)³
-_INV_LIMIT = PARALLEL_SINGULARITY_TOLERANCE**2
+INVERSE_LIMIT = PARALLEL_SINGULARITY_TOLERANCE**2
 
 Vec3 = tuple[float, float, float]
 Sym3 = tuple[float, float, float, float, float, float]  # (a, b, c, d, e, f) of [[a b c] [b d e] [c e f]]
@@ -343,7 +343,7 @@ class SimplifiedPointDynamics:
         (:func:`r4pin._kernels.simplified_acceleration`).
         """
         status, a0, a1, a2 = _kernels.simplified_acceleration(self.kin.hot, self.mtot, self.itot, tuple(x),
-                                                              tuple(v), tuple(tau), _INV_LIMIT)
+                                                              tuple(v), tuple(tau), INVERSE_LIMIT)
         if status != _kernels.OK:
             self._raise(x, v, tau)
         return a0, a1, a2
@@ -352,7 +352,7 @@ class SimplifiedPointDynamics:
         """``steps`` RK4 steps of h [s] with τ held: exactly ``rk4_floats(self.acceleration, …)``
         repeated, compiled in one call (:func:`r4pin._kernels.simplified_rk4`)."""
         status, x1, v1 = _kernels.simplified_rk4(self.kin.hot, self.mtot, self.itot, tuple(x), tuple(v), tuple(tau),
-                                                 h, steps, _INV_LIMIT)
+                                                 h, steps, INVERSE_LIMIT)
         if status != _kernels.OK:
             for _ in range(steps):  # the plain path, to the stage that fails: raises the typed error
                 x, v = rk4_floats(self._reference_acceleration, x, v, tau, h)
@@ -374,12 +374,13 @@ def _leg_arrays(kin: PointKinematics):
     return [np.array(col) for col in zip(*kin._legs, strict=True)]
 
 
-def _leg_terms_table(kin: PointKinematics, x: np.ndarray):
-    """:meth:`PointKinematics._leg_terms` for (N, 3) points, elementwise: (N, 4) arrays, or None
-    if a point is out of reach or serially singular (the per-point path then raises)."""
-    ux, uy, tx, ty, ox, oy, oz, li, Li = _leg_arrays(kin)
-    x0, x1, x2 = x[:, 0:1], x[:, 1:2], x[:, 2:3]
-    px, py, c = x0 + ox, x1 + oy, x2 + oz
+def _triangle_table(kin: PointKinematics, x: np.ndarray):
+    """The IK triangle of every leg at (N, 3) points, elementwise: (the legs' constants,
+    p_x, p_y, p_z, a = p·u, R² = a² + p_z², K/R), each (N, 4) (as in :meth:`PointKinematics.ik`),
+    or None if a point is out of reach."""
+    legs = _leg_arrays(kin)
+    ux, uy, tx, ty, ox, oy, oz, li, Li = legs
+    px, py, c = x[:, 0:1] + ox, x[:, 1:2] + oy, x[:, 2:3] + oz
     a = px * ux + py * uy
     b = px * tx + py * ty
     r2 = a * a + c * c
@@ -388,8 +389,17 @@ def _leg_terms_table(kin: PointKinematics, x: np.ndarray):
         ratio = k / np.sqrt(r2)
         if not np.all((r2 > 0.0) & (ratio >= -1.0) & (ratio <= 1.0)):
             return None
+    return legs, px, py, c, a, r2, ratio
+
+
+def _leg_terms_table(kin: PointKinematics, x: np.ndarray):
+    """:meth:`PointKinematics._leg_terms` for (N, 3) points, elementwise: (N, 4) arrays, or None
+    if a point is out of reach or serially singular (the per-point path then raises)."""
+    triangle = _triangle_table(kin, x)
+    if triangle is None:
+        return None
+    (ux, uy, _, _, _, _, _, li, Li), px, py, c, a, r2, cos_psi = triangle
     r = np.sqrt(r2)
-    cos_psi = k / r
     sin_psi = np.sqrt(1.0 - cos_psi * cos_psi)
     cos_phi, sin_phi = a / r, c / r
     lc = li * (cos_phi * cos_psi - sin_phi * sin_psi)
@@ -433,18 +443,11 @@ def joint_state_table(kin: PointKinematics, x, v):
 def ik_table(kin: PointKinematics, x):
     """:meth:`PointKinematics.ik` for (N, 3) points [m], vectorised: q (N, 4) [rad] (equal to
     round-off), or None if a point is out of reach."""
-    ux, uy, tx, ty, ox, oy, oz, li, Li = _leg_arrays(kin)
-    x = np.asarray(x, dtype=float).reshape(-1, 3)
-    px, py, c = x[:, 0:1] + ox, x[:, 1:2] + oy, x[:, 2:3] + oz
-    a = px * ux + py * uy
-    b = px * tx + py * ty
-    r2 = a * a + c * c
-    k = (r2 + b * b + li * li - Li * Li) / (2.0 * li)
-    with np.errstate(all="ignore"):
-        ratio = k / np.sqrt(r2)
-        if not np.all((r2 > 0.0) & (ratio >= -1.0) & (ratio <= 1.0)):
-            return None
-        q = -np.arctan2(c, a) - np.arccos(ratio)
+    triangle = _triangle_table(kin, np.asarray(x, dtype=float).reshape(-1, 3))
+    if triangle is None:
+        return None
+    _, _, _, c, a, _, ratio = triangle
+    q = -np.arctan2(c, a) - np.arccos(ratio)
     return (q + _PI) % _TWO_PI - _PI
 
 

@@ -206,12 +206,6 @@ def _fk(hot, q0, q1, q2, q3, guess, has_guess, tol, max_iterations, limit):
 
 
 @njit(cache=True)
-def fk(hot, q0, q1, q2, q3, guess, has_guess, tol, max_iterations, limit):
-    """(status, x0, x1, x2): least-squares FK of four readings (see :func:`_fk`)."""
-    return _fk(hot, q0, q1, q2, q3, guess, has_guess, tol, max_iterations, limit)
-
-
-@njit(cache=True)
 def _null_vector(rows):
     """Unit n with Jmᵀ·n = 0 (leg 0 component ≥ 0): _fastkin.null_vector."""
     n = np.empty(4)
@@ -274,7 +268,7 @@ def estimate(hot, st, q0, q1, q2, q3, fk_tol, fk_iterations, limit):
 
 @njit(cache=True)
 def _distribute(rows, ninv, f0, f1, f2, preload):
-    """Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, plus preload·n: Controller._distribute."""
+    """Hᵀ·f = Jm·(JmᵀJm)⁻¹·f (eq. 5), plus preload·n along null(Jmᵀ) (leg 0 component ≥ 0)."""
     a, b, c, d, e, g = ninv
     w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e * f2, c * f0 + e * f1 + g * f2
     tau = np.empty(4)

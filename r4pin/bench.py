@@ -407,6 +407,12 @@ def _verdict(value: float, limit: float, unit: str, higher_is_better: bool = Fal
     return f"MISSED by {value - limit:.3g}{unit} ({value / limit:.2f}× over)"
 
 
+def _relative_lines(group, baseline: Timing | None, what: str) -> list[str]:
+    """The group's lines, each but the baseline's with its ratio to the baseline (if there is one)."""
+    return [_line(t, f"{t.per_item / baseline.per_item:5.2f}× {what}" if baseline is not None and t is not baseline
+                  else "") for t in group]
+
+
 def format_report(report: BenchReport) -> str:
     """The text ``r4pin bench`` prints."""
     out = ["r4pin bench: wall time per sample of the 10 kHz hot path (Ts = 0.1 ms)", ""]
@@ -419,19 +425,10 @@ def format_report(report: BenchReport) -> str:
     for t in report.controllers:
         out.append(_line(t, f"target: {_verdict(t.per_item * 1e6, CONTROLLER_TARGET * 1e6, ' µs')}"))
     out += ["", "plants, one RK4 step over Ts with the torque held:"]
-    mj_step = report.find("MuJoCo mj_step (RK4, exported MJCF)")
-    for t in report.plants:
-        extra = ""
-        if mj_step is not None and t is not mj_step:
-            extra = f"{t.per_item / mj_step.per_item:5.2f}× mj_step"
-        out.append(_line(t, extra))
+    out += _relative_lines(report.plants, report.find("MuJoCo mj_step (RK4, exported MJCF)"), "mj_step")
     out += ["", "whole loop (controller + plant + bookkeeping), per sample:"]
     mj_loop = report.find("loop: DualSpace + MuJoCo mj_step")
-    for t in report.loops:
-        extra = ""
-        if mj_loop is not None and t is not mj_loop:
-            extra = f"{t.per_item / mj_loop.per_item:5.2f}× MuJoCo loop"
-        out.append(_line(t, extra))
+    out += _relative_lines(report.loops, mj_loop, "MuJoCo loop")
     out += ["", "targets:"]
     for t in report.controllers:
         out.append(f"  controller ≤ {CONTROLLER_TARGET * 1e6:g} µs, {t.name}: {t.per_item * 1e6:.2f} µs, "

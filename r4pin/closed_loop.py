@@ -437,11 +437,7 @@ class ClosedLoopModel:
         """
         x, xdot, tau = _state(x, xdot, tau)
         if x.ndim > 1:
-            if full_output:
-                raise InvalidInputError("full_output takes a single state, not a batch")
-            flat = [self.forward_dynamics(a, b, c) for a, b, c in
-                    zip(x.reshape(-1, 3), xdot.reshape(-1, 3), tau.reshape(-1, 4), strict=True)]
-            return np.array(flat).reshape(x.shape)
+            return _batch_forward_dynamics(self, x, xdot, tau, full_output)
         if not full_output:
             return self._xddot(x, xdot, tau)
         tree = self.assemble(x, xdot)
@@ -673,6 +669,15 @@ def rk4_step(accel, x, v, tau, dt: float):
     k4v = accel(x + dt * k3x, v + dt * k3v, tau)
     k4x = v + dt * k3v
     return (x + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x), v + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+
+def _batch_forward_dynamics(model, x, xdot, tau, full_output: bool) -> np.ndarray:
+    """``model.forward_dynamics`` state by state over a batch (..., 3), (..., 3), (..., 4): (..., 3)."""
+    if full_output:
+        raise InvalidInputError("full_output takes a single state, not a batch")
+    flat = [model.forward_dynamics(a, b, c) for a, b, c in
+            zip(x.reshape(-1, 3), xdot.reshape(-1, 3), tau.reshape(-1, 4), strict=True)]
+    return np.array(flat).reshape(x.shape)
 
 
 def _state(x, xdot, tau):

@@ -35,7 +35,6 @@ instead, for which the paper's mass split is exact.
 from __future__ import annotations
 
 import math
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +43,7 @@ import numpy as np
 
 from .errors import InvalidParameterError, ModelFileError
 from .kinematics import leg_geometry
-from .params import N_LEGS, R4Params, atomic_write_text
+from .params import N_LEGS, R4Params, atomic_write_text, read_toml
 
 __all__ = [
     "FOREARM_MODELS",
@@ -262,12 +261,7 @@ def closures_toml(comment_lines: list[str], closures: list[Closure]) -> str:
 def load_closures(path: str | Path) -> list[Closure]:
     """Read a closures file; a malformed one raises ModelFileError naming the problem."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise ModelFileError(f"{path}: no such closures file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
+    data = read_toml(path, "closures file")
     entries = data.get("closure")
     if not isinstance(entries, list) or not entries:
         raise ModelFileError(f"{path}: expected one or more [[closure]] tables")

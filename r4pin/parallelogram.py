@@ -73,6 +73,7 @@ import pinocchio as pin
 
 from ._validate import as_points
 from .closed_loop import (
+    _batch_forward_dynamics,
     _ScalarLegs,
     _state,
     assemble_tree,
@@ -431,11 +432,7 @@ class ParallelogramModel:
         """
         x, xdot, tau = _state(x, xdot, tau)
         if x.ndim > 1:
-            if full_output:
-                raise InvalidInputError("full_output takes a single state, not a batch")
-            flat = [self.forward_dynamics(a, b, c) for a, b, c in
-                    zip(x.reshape(-1, 3), xdot.reshape(-1, 3), tau.reshape(-1, 4), strict=True)]
-            return np.array(flat).reshape(x.shape)
+            return _batch_forward_dynamics(self, x, xdot, tau, full_output)
         if not full_output:
             return self._xddot(x, xdot, tau)
         return self._solve(self.assemble(x, xdot), tau)

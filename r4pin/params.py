@@ -179,13 +179,18 @@ class R4Params:
     def load(cls, path: str | os.PathLike) -> R4Params:
         """Read parameters saved by :meth:`save`; errors name the bad field."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError as exc:
-            raise ModelFileError(f"{path}: no such parameter file") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path, "parameter file"), source=str(path))
+
+
+def read_toml(path: str | os.PathLike, what: str) -> dict:
+    """The table of a TOML file; ModelFileError "<path>: no such <what>" or "not valid TOML"."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise ModelFileError(f"{path}: no such {what}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from . import _kernels
-from ._fastkin import _INV_LIMIT, PointKinematics, SimplifiedPointDynamics, inv_sym3, normal_matrix, rk4_floats
+from ._fastkin import INVERSE_LIMIT, PointKinematics, SimplifiedPointDynamics, inv_sym3, normal_matrix, rk4_floats
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
 from .kinematics import inverse_jacobian, inverse_kinematics
 from .params import N_LEGS, R4Params
@@ -246,7 +246,7 @@ def _plant_stepper(plant, h: float, substeps: int):
     if type(plant) is SimplifiedModel:
         dyn = SimplifiedPointDynamics(plant)
         kernel, hot, mtot, itot, ok, limit = (_kernels.simplified_rk4, dyn.kin.hot, dyn.mtot, dyn.itot, _kernels.OK,
-                                              _INV_LIMIT)
+                                              INVERSE_LIMIT)
 
         def advance(x, v, tau):  # SimplifiedPointDynamics.rk4, without its conversions
             status, x1, v1 = kernel(hot, mtot, itot, x, v, tuple(tau), h, substeps, limit)

@@ -3,8 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
-from conftest import workspace_points
+from conftest import load_with_yourdfpy, workspace_points
 
 import r4pin
 from r4pin import ModelFileError
@@ -35,9 +34,7 @@ def test_committed_files_are_what_the_code_generates(tmp_path):
 
 @pytest.fixture(scope="module")
 def ydf():
-    robot = yourdfpy.URDF.load(str(URDF), load_meshes=False, build_collision_scene_graph=False)
-    assert robot.validate()
-    return robot
+    return load_with_yourdfpy(URDF)
 
 
 def test_the_robot_is_the_r4(ydf, params):
@@ -144,7 +141,7 @@ def test_bad_model_files_are_refused(tmp_path, params):
 def test_leg_errors_are_built_into_the_tree(params):
     real = params.replace(leg_arm_length_errors=(1e-3, 0, 0, 0), leg_shoulder_errors=((0, 0, 2e-3),) + ((0, 0, 0),) * 3)
     text = urdf_string(real)
-    robot = yourdfpy.URDF.load(__import__("io").StringIO(text), load_meshes=False, build_collision_scene_graph=False)
+    robot = load_with_yourdfpy(text, validate=False)
     np.testing.assert_allclose(robot.joint_map["leg0_elbow_swing"].origin[:3, 3], [0.201, 0, 0])
     np.testing.assert_allclose(robot.joint_map["leg0_motor"].origin[:3, 3], [0.135, 0, 0.002])
 

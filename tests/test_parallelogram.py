@@ -5,8 +5,7 @@ and the equivalent-rod ClosedLoopModel it must reproduce."""
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
-from conftest import workspace_points
+from conftest import load_with_yourdfpy, workspace_points
 
 import r4pin
 from r4pin import InvalidInputError, InvalidParameterError, ModelFileError
@@ -57,9 +56,7 @@ def test_committed_files_are_what_the_code_generates(tmp_path):
 
 @pytest.fixture(scope="module")
 def ydf():
-    robot = yourdfpy.URDF.load(str(URDF), load_meshes=False, build_collision_scene_graph=False)
-    assert robot.validate()
-    return robot
+    return load_with_yourdfpy(URDF)
 
 
 def test_the_robot_is_the_parallelogram_r4(ydf, params):

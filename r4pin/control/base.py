@@ -29,8 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _kernels
-from .._fastkin import _INV_LIMIT as INVERSE_LIMIT
-from .._fastkin import PointKinematics, inv_sym3, normal_matrix, null_vector
+from .._fastkin import INVERSE_LIMIT, PointKinematics, inv_sym3, normal_matrix, null_vector
 from ..errors import InvalidParameterError, SingularityError
 from ..params import R4Params
 from ..trajectories import TrajectorySample
@@ -203,16 +202,6 @@ class Controller(ABC):
         inv_sym3(normal_matrix(self._kin.jacobian_rows(x)))
         raise SingularityError(f"the plate estimate failed at q_m = {tuple(qm)}",  # pragma: no cover
                                kind="parallel", measure=0.0)
-
-    def _distribute(self, f, rows, ninv) -> list[float]:
-        """Hᵀ·f = Jm·(JmᵀJm)⁻¹·f, plus the preload, as a list of 4 floats."""
-        a, b, c, d, e, g = ninv
-        f0, f1, f2 = f
-        w0, w1, w2 = a * f0 + b * f1 + c * f2, b * f0 + d * f1 + e * f2, c * f0 + e * f1 + g * f2  # sym_mul
-        tau = [r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in rows]
-        if self.preload:
-            tau = [t + self.preload * n for t, n in zip(tau, null_vector(rows), strict=True)]
-        return tau
 
 
 def _floats(values) -> list[float]:

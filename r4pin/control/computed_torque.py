@@ -89,8 +89,8 @@ class ComputedTorque(Controller):
         plate the acceleration ``acceleration`` at the state (x, ẋ), if the model is right."""
         x, xdot = _floats(np.asarray(x, dtype=float)), _floats(np.asarray(xdot, dtype=float))
         rows = self._kin.jacobian_rows(x)
-        f = self._force(x, xdot, _floats(np.asarray(acceleration, dtype=float)))
-        return np.array(self._distribute(f, rows, inv_sym3(normal_matrix(rows))))
+        f0, f1, f2 = self._force(x, xdot, _floats(np.asarray(acceleration, dtype=float)))
+        return _kernels.distribute(np.array(rows), inv_sym3(normal_matrix(rows)), f0, f1, f2, self.preload)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         qm = _floats(q_measured)
