@@ -36,17 +36,18 @@ from .kinematics import (
 )
 from .metrics import PAPER_SPIRAL_WINDOW, TrackingMetrics, metrics
 from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
+from .plant import Plant, SlowPathWarning, TaskSpaceModel
 from .results import SimulationMetadata, SimulationOptions, SimulationResult
 from .simplified import SimplifiedModel, TaskSpaceTerms
 from .simulation import check_trajectory, simulate
 from .trajectories import G, PickAndPlace, QuinticMove, Spiral, Trajectory, TrajectorySample
+from .tree import TreeState
 
 _LAZY = {
     # the closed-loop model imports Pinocchio: load it on first use only
     "ClosedLoopModel": "closed_loop",
     "Friction": "closed_loop",
     "ConstraintDynamicsSolution": "closed_loop",
-    "TreeState": "closed_loop",
     "ParallelogramModel": "parallelogram",
 }
 
@@ -92,6 +93,9 @@ __all__ = [
     "null_space",
     "elbow_positions",
     # dynamics
+    "Plant",
+    "TaskSpaceModel",
+    "SlowPathWarning",
     "SimplifiedModel",
     "TaskSpaceTerms",
     "ClosedLoopModel",

@@ -26,7 +26,8 @@ work spread over the stretch's samples (the vectorised reference check, the
 controller's ``prepare``, building the result); the MuJoCo loop does none of
 it, so the ratio slightly favours MuJoCo.
 
-The hot path is compiled with numba (:mod:`r4pin._kernels`); the first run
+The hot path is compiled with numba (the kernels of :mod:`r4pin.legs` and of each
+model and controller module); the first run
 on a machine compiles and caches it (seconds), so the benchmark warms every
 path up before timing (and each timing's slowest repetition is shown).
 
@@ -55,8 +56,9 @@ import numpy as np
 
 from .control import CartesianPID, ComputedTorque, DualSpace
 from .params import N_LEGS, PAPER_ITOT, R4Params
+from .plant import stepper_for
 from .simplified import SimplifiedModel
-from .simulation import _plant_stepper, simulate
+from .simulation import simulate
 from .trajectories import Spiral, TrajectorySample
 
 __all__ = ["BENCH_SPIRAL", "BENCH_DURATION", "FULL_SPIRAL_SAMPLES", "Timing", "BenchReport", "measure", "run_bench"]
@@ -231,7 +233,7 @@ def _controller_body(controller, stretch: _Stretch) -> Callable[[], int]:
 
 
 def _plant_body(plant, stretch: _Stretch) -> Callable[[], int]:
-    advance, states = _plant_stepper(plant, _TS, 1), stretch.states
+    advance, states = stepper_for(plant, _TS, 1), stretch.states
 
     def body():
         for x, v, tau in states:
@@ -257,10 +259,10 @@ class _MujocoLoop:
     """
 
     def __init__(self, params: R4Params):
-        from .mjcf import MujocoR4
+        from .mjcf import MujocoR4, require_mujoco
 
         self.robot = MujocoR4(params, timestep=_TS)
-        self.mujoco = self.robot._mj
+        self.mujoco = require_mujoco()
         self.params = params
 
     def run(self, controller, duration: float):
@@ -271,7 +273,7 @@ class _MujocoLoop:
         pos, vel, acc = (np.ascontiguousarray(a) for a in ref)
         mj.mj_resetData(m, d)
         self.robot.set_plate_state(pos[0], np.zeros(3))
-        motors, plate, act = self.robot.qpos_index[:N_LEGS], self.robot._plate_qpos, self.robot.actuators
+        motors, plate, act = self.robot.qpos_index[:N_LEGS], self.robot.qpos_index[-3:], self.robot.actuators
         ctrl = d.ctrl
         prepare = getattr(controller, "prepare", None)
         controller.reset()

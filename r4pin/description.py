@@ -47,6 +47,8 @@ from .params import N_LEGS, R4Params, atomic_write_text, read_toml
 
 __all__ = [
     "FOREARM_MODELS",
+    "forearm_end_share",
+    "forearm_inertia",
     "Closure",
     "urdf_string",
     "srdf_string",
@@ -130,9 +132,17 @@ def _joint(robot, name, kind, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=
     return joint
 
 
-def _check_variant(forearm: str) -> None:
-    if forearm not in FOREARM_MODELS:
-        raise InvalidParameterError(f"forearm must be one of {FOREARM_MODELS}, got {forearm!r}", "forearm")
+def forearm_end_share(forearm) -> float:
+    """The share w ∈ [0, 1] of the forearm's mass at its two ends: "rod" 0, "dumbbell" 1, or the number itself."""
+    if isinstance(forearm, str):
+        if forearm not in FOREARM_MODELS:
+            raise InvalidParameterError(f"forearm must be one of {FOREARM_MODELS} or a number in [0, 1], "
+                                        f"got {forearm!r}", "forearm")
+        return 0.0 if forearm == "rod" else 1.0
+    if isinstance(forearm, bool) or not isinstance(forearm, (int, float)) or not 0.0 <= forearm <= 1.0:
+        raise InvalidParameterError(f"forearm must be one of {FOREARM_MODELS} or a number in [0, 1], got "
+                                    f"{forearm!r}", "forearm")
+    return float(forearm)
 
 
 def _robot_with_base(name: str, header: str, params: R4Params) -> ET.Element:
@@ -166,10 +176,20 @@ def _arm(robot: ET.Element, params: R4Params, i: int) -> None:
             xyz=(li, 0, 0), rpy=(math.pi / 2, 0, 0), material="blue")
 
 
-def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
-    """The URDF of the R4 tree for ``params`` (see the module docstring)."""
+def forearm_inertia(params: R4Params, forearm) -> float:
+    """A forearm's inertia [kg·m²] about its centre, perpendicular to it (none about its axis):
+    (1 − w)·Mforearm as a uniform thin rod (m·Li²/12) and w·Mforearm/2 at each end (m·Li²/4),
+    w = :func:`forearm_end_share` (docs/model.md §2)."""
+    w = forearm_end_share(forearm)
+    mli2 = params.forearm_mass * params.forearm_length**2
+    return mli2 * (1.0 - w) / 12 + mli2 * w / 4
+
+
+def urdf_string(params: R4Params | None = None, forearm: str | float = "rod") -> str:
+    """The URDF of the R4 tree for ``params`` (see the module docstring); ``forearm`` as
+    :func:`forearm_end_share` takes it."""
     params = params if params is not None else R4Params()
-    _check_variant(forearm)
+    w = forearm_end_share(forearm)
     g = leg_geometry(params)
     robot = _robot_with_base("r4", _HEADER.format(variant=forearm), params)
 
@@ -187,7 +207,7 @@ def urdf_string(params: R4Params | None = None, forearm: str = "rod") -> str:
         _joint(robot, p + "elbow_tilt", "revolute", p + "elbow", p + "forearm", axis=(1, 0, 0),
                limit=(-math.pi / 2, math.pi / 2, 0.0, 1000.0))
         fa = ET.SubElement(robot, "link", name=p + "forearm")
-        i_perp = m_fa * Li**2 / (12 if forearm == "rod" else 4)
+        i_perp = forearm_inertia(params, w)
         _inertial(fa, m_fa, (0, 0, -Li / 2), i_perp, i_perp, 0.0)
         for side, y in (("a", 0.5), ("b", -0.5)):
             _visual(fa, f"rod_{side}", "cylinder", {"radius": ROD_RADIUS, "length": Li},
@@ -222,7 +242,7 @@ def tree_configuration_names() -> list[str]:
 
 def srdf_string(params: R4Params | None = None) -> str:
     """SRDF with the ``home`` reference configuration (plate at params.home)."""
-    from .closed_loop import assemble_tree  # the assembly is the closed-loop model's
+    from .tree import assemble_tree
 
     params = params if params is not None else R4Params()
     q = assemble_tree(params, np.array(params.home))

@@ -74,7 +74,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .description import FOREARM_MODELS, PLATE_THICKNESS, ROD_RADIUS, _num, _vec, tree_configuration_names
+from .description import (
+    PLATE_THICKNESS,
+    ROD_RADIUS,
+    _num,
+    _vec,
+    forearm_end_share,
+    forearm_inertia,
+    tree_configuration_names,
+)
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, R4Error
 from .kinematics import leg_geometry
 from .params import N_LEGS, R4Params, atomic_write_text
@@ -141,8 +149,7 @@ def _check_options(timestep, integrator, forearm, axial_inertia_ratio, solref_ti
         raise InvalidParameterError(f"timestep must be a number in (0, 0.01] [s], got {timestep!r}", "timestep")
     if integrator not in INTEGRATORS:
         raise InvalidParameterError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}", "integrator")
-    if forearm not in FOREARM_MODELS:
-        raise InvalidParameterError(f"forearm must be one of {FOREARM_MODELS}, got {forearm!r}", "forearm")
+    forearm_end_share(forearm)  # raises for a bad value
     if not (math.isfinite(axial_inertia_ratio) and 0 < axial_inertia_ratio <= 1):
         raise InvalidParameterError(
             f"axial_inertia_ratio must be in (0, 1] (MuJoCo needs a positive inertia), got {axial_inertia_ratio!r}",
@@ -181,7 +188,7 @@ def mjcf_string(
         impedance: closure impedance d (solimp dmin = dmax); MuJoCo clamps it
             to at most 0.9999.
     """
-    from .closed_loop import assemble_tree  # the assembly is the closed-loop model's
+    from .tree import assemble_tree
 
     params = params if params is not None else R4Params()
     _check_options(timestep, integrator, forearm, axial_inertia_ratio, solref_timeconst, impedance)
@@ -238,7 +245,7 @@ def mjcf_string(
         fa = ET.SubElement(arm, "body", name=p + "forearm", pos=_vec((li, 0, 0)))
         ET.SubElement(fa, "joint", name=p + "elbow_swing", type="hinge", axis="0 1 0")
         ET.SubElement(fa, "joint", name=p + "elbow_tilt", type="hinge", axis="1 0 0")
-        i_perp = m_fa * Li**2 / (12 if forearm == "rod" else 4)
+        i_perp = forearm_inertia(params, forearm)
         ET.SubElement(fa, "inertial", pos=_vec((0, 0, -Li / 2)), mass=_num(m_fa),
                       diaginertia=_vec((i_perp, i_perp, axial_inertia_ratio * i_perp)))
         # the two rods of the parallelogram, drawn at ±w/2 along the forearm frame's y axis
@@ -421,7 +428,7 @@ class MujocoR4:
     def set_plate_state(self, x, xdot=None) -> None:
         """Put MuJoCo in the exact assembled state for plate state (x, ẋ) (closed loops, consistent rates)."""
         from ._validate import as_points
-        from .closed_loop import assemble_tree
+        from .tree import assemble_tree
 
         x = as_points(x, 3, "x")
         xdot = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")

@@ -71,22 +71,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import integrators, legs
 from ._validate import as_points
-from .closed_loop import (
-    _batch_forward_dynamics,
-    _ScalarLegs,
-    _state,
-    assemble_tree,
-    closure_drift,
-    closure_jacobian,
-    point_closures,
-    read_urdf,
-    rk4_step,
-)
 from .description import load_closures
 from .description_parallelogram import PLATE_JOINT, SIDES, parallelogram_closures, parallelogram_urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
+from .loop_model import LoopClosedTree, batch_forward_dynamics, plate_state, read_urdf
 from .params import N_LEGS, R4Params
+from .plant import stepper_for
+from .tree import TREE_SIZE, TreeAssembly, r4pin_index
 
 __all__ = [
     "ParallelogramModel",
@@ -238,7 +231,7 @@ class ParallelogramSolution:
     solver_iterations: int
 
 
-class ParallelogramModel:
+class ParallelogramModel(LoopClosedTree):
     """Parallelogram-level rigid-body dynamics of the R4 on Pinocchio (module docstring).
 
     Same task-space interface as :class:`~r4pin.closed_loop.ClosedLoopModel`
@@ -266,8 +259,7 @@ class ParallelogramModel:
         urdf: str | Path | None = None,
         closures: str | Path | None = None,
     ):
-        self.params = params if params is not None else R4Params()
-        self.gravity = bool(gravity)
+        params = params if params is not None else R4Params()
         if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not (math.isfinite(mu) and mu > 0):
             raise InvalidParameterError(
                 f"mu must be a finite number > 0, got {mu!r}: the eight closures are redundant, so the KKT "
@@ -279,39 +271,33 @@ class ParallelogramModel:
             raise InvalidParameterError(f"accuracy must be a finite number > 0, got {accuracy!r}", "accuracy")
         self.mu, self.max_iterations, self.accuracy = float(mu), int(max_iterations), float(accuracy)
         if urdf is None:
-            text, source = parallelogram_urdf_string(self.params), "generated parallelogram URDF"
+            text, source = parallelogram_urdf_string(params), "generated parallelogram URDF"
         else:
             text, source = read_urdf(urdf)
-        self._closures = load_closures(closures) if closures is not None else parallelogram_closures()
-        self.model = _build_model(text, source)
-        self.model.gravity.linear[:] = (0.0, 0.0, -self.params.gravity if self.gravity else 0.0)
+        found = load_closures(closures) if closures is not None else parallelogram_closures()
+        self._build(params, gravity, text, source, found, _N_CLOSURES, "the parallelogram model", _check_tree)
         m = self.model
         jid = m.getJointId
-        self._motor = np.array([m.idx_vs[jid(f"leg{i}_motor")] for i in range(N_LEGS)])
-        # the 20 one-DoF joints (motors, then rods) and where the closed form keeps their value
-        names, from_r = [], []
+        # the 20 one-DoF joints (motors, then rods) and the r4pin-order tree coordinate each one takes
+        q_index, v_index = np.full((TREE_SIZE, 2), -1), np.full((TREE_SIZE, 2), -1)
+        dependent = []  # leg by leg: motor, rod a swing, tilt, rod b swing, tilt
         for i in range(N_LEGS):
-            names.append(f"leg{i}_motor")
-            from_r.append(i)
-            for s, _ in SIDES:
-                for k, kind in enumerate(("swing", "tilt")):
-                    names.append(f"leg{i}_rod_{s}_{kind}")
-                    from_r.append(N_LEGS + 2 * i + k)
-        self._dep_q = np.array([m.idx_qs[jid(n)] for n in names])
-        self._dep_v = np.array([m.idx_vs[jid(n)] for n in names])
-        self._from_r = np.array(from_r)
+            j = jid(f"leg{i}_motor")
+            q_index[i, 0], v_index[i, 0] = m.idx_qs[j], m.idx_vs[j]
+            dependent.append(j)
+            for column, (s, _) in enumerate(SIDES):
+                for kind, what in (("swing", legs.SWING), ("tilt", legs.TILT)):
+                    j = jid(f"leg{i}_rod_{s}_{kind}")
+                    q_index[r4pin_index(i, what), column] = m.idx_qs[j]
+                    v_index[r4pin_index(i, what), column] = m.idx_vs[j]
+                    dependent.append(j)
         plate = jid(PLATE_JOINT)
         self._plate_q = np.arange(m.idx_qs[plate], m.idx_qs[plate] + 7)
         self._plate_v = np.arange(m.idx_vs[plate], m.idx_vs[plate] + 6)
-        self.model.armature[self._motor] = self.params.actuator_inertia
-        self.data = m.createData()
-        self._cmodels, self._frames = point_closures(m, self._closures, source, _N_CLOSURES,
-                                                    "the parallelogram model")
-        self._cdatas = pin.StdVec_RigidConstraintData()
-        for cm in self._cmodels:
-            self._cdatas.append(cm.createData())
-        pin.initConstraintDynamics(m, self.data, self._cmodels, self._cdatas)
-        self._scalar = _ScalarLegs(self.params)
+        q_index[12:15, 0], v_index[12:15, 0] = self._plate_q[:3], self._plate_v[:3]
+        self._dep_q = np.array([m.idx_qs[j] for j in dependent])
+        self._dep_v = np.array([m.idx_vs[j] for j in dependent])
+        self._assembly = TreeAssembly(params, q_index, v_index)
         self._q = pin.neutral(m)
         self._v = np.zeros(m.nv)
         self._tau = np.zeros(m.nv)
@@ -328,18 +314,15 @@ class ParallelogramModel:
         xdot = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")
         if x.shape != (3,) or xdot.shape != (3,):
             raise InvalidInputError(f"assemble takes one plate state of shape (3,), got {x.shape}, {xdot.shape}")
-        q_r, v_r = assemble_tree(self.params, x, xdot)
-        q, v = self._fill(q_r, v_r, x, xdot)
+        q, v = self._unrotated(x, xdot, np.empty(self.model.nq), np.empty(self.model.nv))
         return ParallelogramTreeState(q, v, float(np.abs(self.closure_residual(q)).max()),
                                       float(np.linalg.norm(self.constraint_jacobian(q) @ v)), 0)
 
-    def _fill(self, q_r, v_r, x, xdot):
-        q = np.empty(self.model.nq)
-        v = np.empty(self.model.nv)
-        q[self._dep_q] = np.asarray(q_r)[self._from_r]
-        v[self._dep_v] = np.asarray(v_r)[self._from_r]
-        q[self._plate_q] = (x[0], x[1], x[2], 0.0, 0.0, 0.0, 1.0)
-        v[self._plate_v] = (xdot[0], xdot[1], xdot[2], 0.0, 0.0, 0.0)
+    def _unrotated(self, x, xdot, q, v):
+        """The closed-form tree of an unrotated, non-turning plate at (x, ẋ), into q, v."""
+        self._assembly.into(x, xdot, q, v)
+        q[self._plate_q[3:]] = (0.0, 0.0, 0.0, 1.0)
+        v[self._plate_v[3:]] = 0.0
         return q, v
 
     def assemble_pose(self, state: PlateState, tol: float = 1e-13, max_iterations: int = 20) -> ParallelogramTreeState:
@@ -363,10 +346,8 @@ class ParallelogramModel:
         J_dep (24×20, block-diagonal by leg) has a condition number near 6 in the
         workspace, so the normal equations are safe.
         """
-        q_r, _ = self._scalar(position, _ZERO3)
         q = np.empty(self.model.nq)
-        q[self._dep_q] = np.array(q_r)[self._from_r]
-        q[self._plate_q[:3]] = position
+        self._unrotated(position, _ZERO3, q, np.empty(self.model.nv))
         q[self._plate_q[3:]] = pin.Quaternion(rot).coeffs()
         iterations = 0
         while True:
@@ -405,20 +386,6 @@ class ParallelogramModel:
         oMf = self.data.oMf
         return np.concatenate([oMf[a].translation - oMf[b].translation for a, b in self._frames])
 
-    def closure_residual(self, q_tree) -> np.ndarray:
-        """Position mismatch of each loop, rod tip − plate anchor in the base frame [m], (8, 3)."""
-        q_tree = as_points(q_tree, self.model.nq, "q_tree")
-        pin.framesForwardKinematics(self.model, self.data, q_tree)
-        return self._residual_from_data().reshape(_N_CLOSURES, 3)
-
-    def constraint_jacobian(self, q_tree) -> np.ndarray:
-        """J (24×26): d/dt (tip_k − anchor_k) = J·v, base-frame components."""
-        return closure_jacobian(self.model, self.data, self._frames, q_tree)
-
-    def constraint_drift(self, q_tree, v_tree) -> np.ndarray:
-        """γ (24,): the loops' relative acceleration at zero joint acceleration (J·a + γ = 0)."""
-        return closure_drift(self.model, self.data, self._frames, q_tree, v_tree)
-
     # ------------------------------------------------------------------ dynamics
     def forward_dynamics(self, x, xdot, tau, full_output: bool = False):
         """Plate acceleration ẍ [m/s²] under motor torques τ [N·m], the plate unrotated
@@ -430,23 +397,17 @@ class ParallelogramModel:
             full_output: return a :class:`ParallelogramSolution` (single state only),
                 with the plate's rotation, ω and ω̇ (which the parallelograms keep at 0).
         """
-        x, xdot, tau = _state(x, xdot, tau)
+        x, xdot, tau = plate_state(x, xdot, tau)
         if x.ndim > 1:
-            return _batch_forward_dynamics(self, x, xdot, tau, full_output)
+            return batch_forward_dynamics(self, x, xdot, tau, full_output)
         if not full_output:
             return self._xddot(x, xdot, tau)
-        return self._solve(self.assemble(x, xdot), tau)
+        return self.solve(self.assemble(x, xdot), tau)
 
     def _xddot(self, x, xdot, tau) -> np.ndarray:
         """ẍ for one validated, unrotated state: the hot path (closed-form tree)."""
-        q_r, v_r = self._scalar(x, xdot)
         q, v, tau_tree = self._q, self._v, self._tau
-        q[self._dep_q] = np.array(q_r)[self._from_r]
-        v[self._dep_v] = np.array(v_r)[self._from_r]
-        q[self._plate_q[:3]] = x
-        q[self._plate_q[3:]] = (0.0, 0.0, 0.0, 1.0)
-        v[self._plate_v[:3]] = xdot
-        v[self._plate_v[3:]] = 0.0
+        self._unrotated(x, xdot, q, v)
         tau_tree[self._motor] = tau
         a = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas, self.prox)
         xddot = np.array(a[self._plate_v[:3]])  # R = I, ω = 0: the LOCAL acceleration is p̈
@@ -462,12 +423,20 @@ class ParallelogramModel:
         tau = as_points(tau, N_LEGS, "tau")
         if tau.shape != (N_LEGS,):
             raise InvalidInputError(f"tau must have shape (4,), got {tau.shape}")
-        sol = self._solve(self.assemble_pose(state), tau, full=full_output)
+        sol = self.solve(self.assemble_pose(state), tau, full=full_output)
         if full_output:
             return sol
         return np.concatenate(sol)
 
-    def _solve(self, tree: ParallelogramTreeState, tau: np.ndarray, full: bool = True):
+    @property
+    def plate_q_index(self) -> np.ndarray:
+        """(7,) positions of the plate's free-flyer coordinates (position, quaternion xyzw) in the tree's q."""
+        return self._plate_q.copy()
+
+    def solve(self, tree: ParallelogramTreeState, tau, full: bool = True):
+        """One proximal constraint-dynamics solve at a given tree state under motor torques τ (4,):
+        a :class:`ParallelogramSolution`, or (p̈, ω̇) when ``full`` is False (base frame)."""
+        tau = as_points(tau, N_LEGS, "tau")
         m = self.model
         tau_tree = np.zeros(m.nv)
         tau_tree[self._motor] = tau
@@ -493,25 +462,50 @@ class ParallelogramModel:
     def kinetic_energy(self, x, xdot) -> float:
         """Kinetic energy [J] of the assembled tree, unrotated plate (rotor armature included)."""
         tree = self.assemble(x, xdot)
-        return float(pin.computeKineticEnergy(self.model, self.data, tree.q, tree.v))
+        return self._energies(tree.q, tree.v)[0]
 
     def potential_energy(self, x) -> float:
         """Gravitational potential energy [J] (zero at the base frame's z = 0), unrotated plate."""
-        return float(pin.computePotentialEnergy(self.model, self.data, self.assemble(x).q))
+        tree = self.assemble(x)
+        return self._energies(tree.q, tree.v)[1]
 
     def energy_6d(self, state: PlateState) -> tuple[float, float]:
         """(kinetic, potential) energy [J] of the tree rebuilt from a 6-D plate state."""
         tree = self.assemble_pose(state)
-        return (float(pin.computeKineticEnergy(self.model, self.data, tree.q, tree.v)),
-                float(pin.computePotentialEnergy(self.model, self.data, tree.q)))
+        return self._energies(tree.q, tree.v)
 
     # ------------------------------------------------------------------ stepping
     def step(self, x, xdot, tau, dt: float):
         """One RK4 step of the unrotated plate's (x, ẋ) under a held τ; returns (x, ẋ)."""
-        x, xdot, tau = _state(x, xdot, tau)
+        x, xdot, tau = plate_state(x, xdot, tau)
         if x.ndim != 1:
             raise InvalidInputError("step takes a single state")
-        return rk4_step(self._xddot, x, xdot, tau, dt)
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        xn, vn = stepper_for(self, float(dt), 1)(x.tolist(), xdot.tolist(), tau.tolist())
+        return np.array(xn), np.array(vn)
+
+    def fast_stepper(self, h: float, substeps: int):
+        """RK4 around the closed-form tree and one proximal constraint-dynamics solve per stage,
+        the plate taken unrotated (r4pin.plant); None in a subclass that overrides the physics."""
+        if not self._fast_path_allowed():
+            return None
+        xddot = self._xddot
+
+        def f(y):
+            return np.concatenate([y[3:], xddot(y[:3], y[3:], tau_held[0])])
+
+        tau_held = [None]
+
+        def advance(x, v, tau):
+            tau_held[0] = np.asarray(tau, dtype=float)
+            y = np.array([*x, *v])
+            for _ in range(substeps):
+                y = integrators.rk4_step(f, y, h)
+            values = y.tolist()
+            return tuple(values[:3]), tuple(values[3:])
+
+        return advance
 
     def step_6d(self, state: PlateState, tau, dt: float) -> PlateState:
         """One classical RK4 step of the plate's 12-D state (p, φ, ṗ, ω) under a held τ.
@@ -531,15 +525,10 @@ class ParallelogramModel:
                 tree = self._solve_tree(y[0:3], rot, y[6:9], y[9:12])
             else:
                 tree = self.assemble(y[0:3], y[6:9])
-            xddot, omega_dot = self._solve(tree, tau, full=False)
+            xddot, omega_dot = self.solve(tree, tau, full=False)
             return np.concatenate([y[6:9], left_jacobian_inverse(y[3:6]) @ y[9:12], xddot, omega_dot])
 
-        y = state.as_vector()
-        k1 = rates(y)
-        k2 = rates(y + 0.5 * dt * k1)
-        k3 = rates(y + 0.5 * dt * k2)
-        k4 = rates(y + dt * k3)
-        return PlateState.from_vector(y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        return PlateState.from_vector(integrators.rk4_step(rates, state.as_vector(), dt))
 
 
 def _check_finite(values: np.ndarray, x) -> None:
@@ -549,11 +538,7 @@ def _check_finite(values: np.ndarray, x) -> None:
             "the regularised KKT system failed there (raise mu?)", kind="parallel", measure=0.0)
 
 
-def _build_model(text: str, source: str) -> pin.Model:
-    try:
-        model = pin.buildModelFromXML(text)
-    except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
-        raise ModelFileError(f"{source}: Pinocchio cannot build a model from it: {exc}") from exc
+def _check_tree(model: pin.Model, source: str) -> None:
     if not model.existJointName(PLATE_JOINT) or model.nvs[model.getJointId(PLATE_JOINT)] != 6:
         raise ModelFileError(f"{source}: the plate needs a floating joint named {PLATE_JOINT!r}")
     for i in range(N_LEGS):
@@ -563,6 +548,3 @@ def _build_model(text: str, source: str) -> pin.Model:
                 raise ModelFileError(f"{source}: no one-DoF joint named {name!r}")
     if model.nv != 26:
         raise ModelFileError(f"{source}: expected 26 tree DoF (4 motors, 16 rod angles, 6 plate), got {model.nv}")
-    return model
-
-

@@ -1,24 +1,24 @@
-"""The paper's simplified (mass-split) dynamic model (R4-SPEC.md §2).
+"""The paper's simplified (mass-split) dynamic model (docs/model.md §2).
 
 Forearm inertia neglected, half of each forearm's mass at its elbow and half
-on the plate, no gravity, no friction.
+on the plate, no gravity, no friction. The model's per-point arithmetic is
+compiled (the kernels below); the public methods validate and batch them.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from . import _sym3, integrators, legs
 from ._validate import as_points, same_batch
-from .errors import InvalidParameterError
-from .kinematics import (
-    inverse_jacobian,
-    inverse_jacobian_derivative_times_velocity,
-    inverse_kinematics,
-    pseudo_inverse,
-)
+from .errors import InvalidParameterError, SingularityError
+from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, PAPER_ITOT, R4Params
+from .plant import BuiltinModel
 
 __all__ = ["SimplifiedModel", "TaskSpaceTerms"]
 
@@ -40,7 +40,7 @@ class TaskSpaceTerms:
     jm: np.ndarray
 
 
-class SimplifiedModel:
+class SimplifiedModel(BuiltinModel):
     """Simplified direct and inverse dynamics of the R4.
 
     Direct dynamics, paper eq. (1) = eq. (7) (eq. 1 as printed drops a
@@ -61,30 +61,33 @@ class SimplifiedModel:
         mtot: equivalent plate mass Mtot [kg]; default ``params.mtot`` (0.33).
     """
 
+    PHYSICS = ("forward_dynamics", "task_space_terms", "inverse_dynamics", "mass_matrix")
+
     def __init__(self, params: R4Params | None = None, itot: float = PAPER_ITOT, mtot: float | None = None):
         self.params = params if params is not None else R4Params()
         self.itot = _positive(itot, "itot")
         self.mtot = _positive(self.params.mtot if mtot is None else mtot, "mtot")
+        self._legs = Legs(self.params)
 
     def __repr__(self) -> str:
         return f"SimplifiedModel(itot={self.itot:g}, mtot={self.mtot:g})"
 
     def mass_matrix(self, x) -> np.ndarray:
         """Cartesian mass matrix Mtot·I₃ + Jmᵀ·Itot·Jm [kg], shape (..., 3, 3)."""
-        jm = inverse_jacobian(x, self.params)
-        return self._mass(jm)
-
-    def _mass(self, jm: np.ndarray) -> np.ndarray:
-        return self.mtot * np.eye(3) + self.itot * np.swapaxes(jm, -1, -2) @ jm
+        x = as_points(x, 3, "x")
+        return self.task_space_terms(x, np.zeros_like(x)).mass
 
     def task_space_terms(self, x, xdot) -> TaskSpaceTerms:
         """M, c = Jmᵀ·Itot·J̇m·ẋ and g = 0 of M·ẍ + c + g = Jmᵀ·Γ."""
         x, xdot = _state(x, xdot)
-        q = inverse_kinematics(x, self.params)
-        jm = inverse_jacobian(x, self.params, q=q)
-        jdxd = inverse_jacobian_derivative_times_velocity(x, xdot, self.params, q=q)
-        bias = self.itot * np.einsum("...ij,...i->...j", jm, jdxd)
-        return TaskSpaceTerms(self._mass(jm), bias, np.zeros_like(bias), jm)
+        lead = x.shape[:-1]
+        flat, vel = x.reshape(-1, 3), xdot.reshape(-1, 3)
+        mass, bias, jm = np.empty((len(flat), 3, 3)), np.empty((len(flat), 3)), np.empty((len(flat), N_LEGS, 3))
+        work = np.empty((N_LEGS, legs.OUT_COLUMNS))
+        status, n, leg = _terms_batch(self._legs.table, self.mtot, self.itot, flat, vel, work, mass, bias, jm)
+        self._check(status, flat, n, leg, lead)
+        return TaskSpaceTerms(mass.reshape(lead + (3, 3)), bias.reshape(lead + (3,)), np.zeros(lead + (3,)),
+                              jm.reshape(lead + (N_LEGS, 3)))
 
     def forward_dynamics(self, x, xdot, tau) -> np.ndarray:
         """Plate acceleration ẍ [m/s²], shape (..., 3), eq. (1)/(7).
@@ -95,22 +98,186 @@ class SimplifiedModel:
         """
         x, xdot = _state(x, xdot)
         tau = as_points(tau, N_LEGS, "tau")
-        terms = self.task_space_terms(x, xdot)
-        rhs = np.einsum("...ij,...i->...j", terms.jm, tau) - terms.bias
-        return np.linalg.solve(terms.mass, rhs[..., None])[..., 0]
+        same_batch(x, tau, "x and tau")
+        flat = x.reshape(-1, 3)
+        out = np.empty_like(flat)
+        work = np.empty((N_LEGS, legs.OUT_COLUMNS))
+        status, n, leg = _acceleration_batch(self._legs.table, self.mtot, self.itot, flat, xdot.reshape(-1, 3),
+                                             tau.reshape(-1, N_LEGS), work, out)
+        self._check(status, flat, n, leg, x.shape[:-1])
+        return out.reshape(x.shape)
 
     def inverse_dynamics(self, x, xdot, xddot) -> np.ndarray:
         """Motor torques Γ [N·m], shape (..., 4), eq. (12)."""
         x, xdot = _state(x, xdot)
         xddot = as_points(xddot, 3, "xddot")
         same_batch(x, xddot, "x and xddot")
-        q = inverse_kinematics(x, self.params)
-        jm = inverse_jacobian(x, self.params, q=q)
-        qddot = np.einsum("...ij,...j->...i", jm, xddot) + inverse_jacobian_derivative_times_velocity(
-            x, xdot, self.params, q=q
-        )
-        h = pseudo_inverse(jm)
-        return self.mtot * np.einsum("...ji,...j->...i", h, xddot) + self.itot * qddot
+        flat = x.reshape(-1, 3)
+        out = np.empty((len(flat), N_LEGS))
+        work = np.empty((N_LEGS, legs.OUT_COLUMNS))
+        status, n, leg = _inverse_batch(self._legs.table, self.mtot, self.itot, flat, xdot.reshape(-1, 3),
+                                        xddot.reshape(-1, 3), work, out)
+        self._check(status, flat, n, leg, x.shape[:-1])
+        return out.reshape(x.shape[:-1] + (N_LEGS,))
+
+    # ------------------------------------------------------------------ fast paths (r4pin.plant)
+    def fast_stepper(self, h: float, substeps: int):
+        """``substeps`` compiled RK4 steps of eq. (7) (see :mod:`r4pin.plant`), or None in a
+        subclass that overrides the physics."""
+        if not self._fast_path_allowed():
+            return None
+        table, mtot, itot = self._legs.table, self.mtot, self.itot
+        work, rk = np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(integrators.work_size(6))
+
+        def advance(x, v, tau):
+            status, leg, x1, v1 = rk4_steps(table, mtot, itot, x[0], x[1], x[2], v[0], v[1], v[2], tau[0], tau[1],
+                                            tau[2], tau[3], h, substeps, work, rk)
+            if status != legs.OK:
+                self._raise(status, rk[24:27], leg)
+            return x1, v1
+
+        return advance
+
+    def fast_terms(self):
+        """(x, v) ↦ (M as 6 numbers, c + g (3)) compiled, or None in a subclass that overrides the physics."""
+        if not self._fast_path_allowed():
+            return None
+        table, mtot, itot = self._legs.table, self.mtot, self.itot
+        work = np.empty((N_LEGS, legs.OUT_COLUMNS))
+
+        def terms_at(x, v):
+            status, leg, mass, bias = terms(table, mtot, itot, x[0], x[1], x[2], v[0], v[1], v[2], work)
+            if status != legs.OK:
+                self._raise(status, x, leg)
+            return mass, bias
+
+        return terms_at
+
+    def _check(self, status, flat, n, leg, lead) -> None:
+        if status != legs.OK:
+            self._raise(status, flat[n], leg, f" (sample {tuple(int(k) for k in np.unravel_index(n, lead))})"
+                        if lead else "")
+
+    def _raise(self, status, x, leg, where=""):
+        if status == legs.PARALLEL:
+            raise SingularityError(f"the simplified mass matrix is singular at x = {tuple(np.asarray(x)[:3])}{where}",
+                                   kind="parallel", measure=0.0)
+        self._legs.raise_for(status, x, leg, where)
+
+
+# ---------------------------------------------------------------- kernels
+@njit(cache=True)
+def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
+    """One pass over the legs: (status, leg, JmᵀJm (6), Jmᵀ·J̇m·ẋ (3), Jmᵀ·τ (3)); Jm rows stay in ``work``."""
+    a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.VELOCITY, work)
+    if status != legs.OK:
+        return status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
+    for i in range(4):
+        t = t0 if i == 0 else (t1 if i == 1 else (t2 if i == 2 else t3))
+        j0, j1, j2, jd = work[i, legs.JX], work[i, legs.JY], work[i, legs.JZ], work[i, legs.JD]
+        a += j0 * j0
+        b += j0 * j1
+        c += j0 * j2
+        d += j1 * j1
+        e += j1 * j2
+        f += j2 * j2
+        c0 += j0 * jd
+        c1 += j1 * jd
+        c2 += j2 * jd
+        f0 += j0 * t
+        f1 += j1 * t
+        f2 += j2 * t
+    return legs.OK, -1, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
+
+
+@njit(cache=True)
+def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work):
+    """(status, leg, M = Mtot·I + Itot·JmᵀJm (6), c = Itot·Jmᵀ·J̇m·ẋ (3)); Jm rows in ``work``."""
+    status, i, (a, b, c, d, e, f), (c0, c1, c2), _ = _sums(table, x0, x1, x2, v0, v1, v2, 0.0, 0.0, 0.0, 0.0, work)
+    return status, i, (mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f), \
+        (itot * c0, itot * c1, itot * c2)
+
+
+@njit(cache=True)
+def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
+    """(status, leg, ẍ0, ẍ1, ẍ2) of eq. (7)."""
+    status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2) = _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3,
+                                                                      work)
+    if status != legs.OK:
+        return status, i, 0.0, 0.0, 0.0
+    ok, m, _ = _sym3.inv_sym3(mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f,
+                              INVERSE_LIMIT)
+    if not ok:
+        return legs.PARALLEL, -1, 0.0, 0.0, 0.0
+    r0, r1, r2 = _sym3.sym_mul(m, f0 - itot * c0, f1 - itot * c1, f2 - itot * c2)
+    return legs.OK, -1, r0, r1, r2
+
+
+@njit(cache=True)
+def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk):
+    """``steps`` RK4 steps of h [s] of eq. (7) under a held τ (r4pin.integrators, ``rk`` its work):
+    (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""
+    rk[0], rk[1], rk[2], rk[3], rk[4], rk[5] = x0, x1, x2, v0, v1, v2
+    k = np.empty(6)
+    for _ in range(steps):
+        for stage in range(4):
+            integrators.stage_state(rk, 6, stage, h)
+            status, i, a0, a1, a2 = acceleration(table, mtot, itot, rk[24], rk[25], rk[26], rk[27], rk[28], rk[29],
+                                                 t0, t1, t2, t3, work)
+            if status != legs.OK:
+                return status, i, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
+            k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a0, a1, a2
+            if stage < 3:
+                integrators.record(rk, 6, stage, k)
+        integrators.finish(rk, 6, h, k)
+    return legs.OK, -1, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
+
+
+@njit(cache=True)
+def _terms_batch(table, mtot, itot, x, v, work, mass, bias, jm):
+    for n in range(x.shape[0]):
+        status, i, m, c = terms(table, mtot, itot, x[n, 0], x[n, 1], x[n, 2], v[n, 0], v[n, 1], v[n, 2], work)
+        if status != legs.OK:
+            return status, n, i
+        mass[n, 0, 0], mass[n, 0, 1], mass[n, 0, 2] = m[0], m[1], m[2]
+        mass[n, 1, 0], mass[n, 1, 1], mass[n, 1, 2] = m[1], m[3], m[4]
+        mass[n, 2, 0], mass[n, 2, 1], mass[n, 2, 2] = m[2], m[4], m[5]
+        bias[n, 0], bias[n, 1], bias[n, 2] = c
+        for j in range(4):
+            jm[n, j, 0], jm[n, j, 1], jm[n, j, 2] = work[j, legs.JX], work[j, legs.JY], work[j, legs.JZ]
+    return legs.OK, -1, -1
+
+
+@njit(cache=True)
+def _acceleration_batch(table, mtot, itot, x, v, tau, work, out):
+    for n in range(x.shape[0]):
+        status, i, a0, a1, a2 = acceleration(table, mtot, itot, x[n, 0], x[n, 1], x[n, 2], v[n, 0], v[n, 1], v[n, 2],
+                                             tau[n, 0], tau[n, 1], tau[n, 2], tau[n, 3], work)
+        if status != legs.OK:
+            return status, n, i
+        out[n, 0], out[n, 1], out[n, 2] = a0, a1, a2
+    return legs.OK, -1, -1
+
+
+@njit(cache=True)
+def _inverse_batch(table, mtot, itot, x, v, a, work, out):
+    """Eq. (12): Γ = Hᵀ·Mtot·ẍ + Itot·(Jm·ẍ + J̇m·ẋ), H = (JmᵀJm)⁻¹Jmᵀ."""
+    for n in range(x.shape[0]):
+        status, i, _, _, _ = _sums(table, x[n, 0], x[n, 1], x[n, 2], v[n, 0], v[n, 1], v[n, 2], 0.0, 0.0, 0.0, 0.0,
+                                   work)
+        if status != legs.OK:
+            return status, n, i
+        a_, b_, c_, d_, e_, f_ = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
+        ok, ninv, _ = _sym3.inv_sym3(a_, b_, c_, d_, e_, f_, INVERSE_LIMIT)
+        if not ok:
+            return legs.PARALLEL, n, -1
+        w0, w1, w2 = _sym3.sym_mul(ninv, mtot * a[n, 0], mtot * a[n, 1], mtot * a[n, 2])
+        for j in range(4):
+            j0, j1, j2 = work[j, legs.JX], work[j, legs.JY], work[j, legs.JZ]
+            qdd = j0 * a[n, 0] + j1 * a[n, 1] + j2 * a[n, 2] + work[j, legs.JD]
+            out[n, j] = j0 * w0 + j1 * w1 + j2 * w2 + itot * qdd
+    return legs.OK, -1, -1
 
 
 def _state(x, xdot):
@@ -121,10 +288,12 @@ def _state(x, xdot):
 
 
 def _positive(value, name: str) -> float:
+    if isinstance(value, (bool, str)):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}", name)
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError(f"{name} must be a number, got {value!r}", name) from exc
-    if not np.isfinite(v) or v <= 0:
+    if not (math.isfinite(v) and v > 0):
         raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}", name)
     return v

@@ -18,14 +18,15 @@ import secrets
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
-from . import _kernels
-from ._fastkin import INVERSE_LIMIT, PointKinematics, SimplifiedPointDynamics, inv_sym3, normal_matrix, rk4_floats
+from . import legs
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
-from .kinematics import inverse_jacobian, inverse_kinematics
+from .kinematics import _parallel_measures
+from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, R4Params
+from .plant import stepper_for
 from .results import SimulationMetadata, SimulationOptions, SimulationResult
-from .simplified import SimplifiedModel
 from .trajectories import TrajectorySample
 
 __all__ = ["simulate", "check_trajectory"]
@@ -62,10 +63,10 @@ def simulate(
             reference ((N,) and (N, 3) arrays; see ``Controller.prepare``).
             The readings q_m,k it is given are a row of the run's record of
             readings: read them, do not modify them in place.
-        plant: a dynamic model with ``forward_dynamics(x, xdot, tau)`` and
-            ``params`` (:class:`r4pin.SimplifiedModel`, or the closed-loop
-            model). A plain ``SimplifiedModel`` is integrated through an
-            equivalent float fast path.
+        plant: a :class:`r4pin.plant.Plant`: ``params`` and
+            ``forward_dynamics(x, xdot, tau)`` (:class:`r4pin.SimplifiedModel`,
+            :class:`r4pin.ClosedLoopModel`, ... or your own); its
+            ``fast_stepper`` is used when it has one.
         duration: simulated time [s] (default: the trajectory's); past its end
             the trajectory rests at its last point.
         substeps: RK4 steps per sample.
@@ -129,8 +130,8 @@ def simulate(
         noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS))
     step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
     readings = np.empty((n + 1, N_LEGS))  # q_m,k: what the controller is given, recorded as it is
-    kin = PointKinematics(plant.params)
-    advance = _plant_stepper(plant, ts / options.substeps, options.substeps)
+    encoders = Legs(plant.params)
+    advance = stepper_for(plant, ts / options.substeps, options.substeps)
     limit = float(plant.params.torque_limit)
     isfinite = math.isfinite
     times_list = times.tolist()
@@ -147,11 +148,12 @@ def simulate(
     done = 0
     try:
         ndarray, shape4, low = np.ndarray, (N_LEGS,), -limit
-        hot, read, ok = kin.hot, _kernels.read_encoders, _kernels.OK
+        table, read, ok, work = encoders.table, read_encoders, legs.OK, np.empty((N_LEGS, legs.OUT_COLUMNS))
         for k, t_k, ref_x, ref_v, ref_a in zip(range(n + 1), times_list, ref_pos, ref_vel, ref_acc, strict=True):
             # readings[k] = IK_plant(x) (+ noise, quantised), compiled
-            if read(hot, x, noise_rows, step, readings, k) != ok:
-                kin.ik(x)  # raises UnreachableError
+            status, leg = read(table, x[0], x[1], x[2], noise_rows, step, readings, k, work)
+            if status != ok:
+                encoders.raise_for(status, x, leg)
             out = controller(t_k, readings[k], TrajectorySample(ref_x, ref_v, ref_a))
             tau = out.tolist() if type(out) is ndarray and out.shape == shape4 else _torque_list(out)
             t0, t1, t2, t3 = tau
@@ -202,25 +204,25 @@ def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian
     Raises:
         UnreachableError, SingularityError.
     """
-    positions = np.asarray(positions, dtype=float)
+    positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
+    robot = Legs(params)
+    out = np.empty((len(positions), N_LEGS, legs.OUT_COLUMNS))
+    status, k, leg = legs.batch(robot.table, positions, positions, legs.JACOBIAN if jacobian else legs.IK, out)
+    if status == legs.OK and jacobian:
+        k, measure = _parallel_measures(np.ascontiguousarray(out[..., legs.JX:legs.JZ + 1]), INVERSE_LIMIT)
+        status = legs.PARALLEL if k >= 0 else legs.OK
+    if status == legs.OK:
+        return
     try:
-        q = inverse_kinematics(positions, params)
-        if jacobian:
-            inverse_jacobian(positions, params, q=q)
-    except (UnreachableError, SingularityError):
-        kin = PointKinematics(params)
-        for k, x in enumerate(positions.tolist()):
-            try:
-                kin.ik(x)
-                if jacobian:
-                    inv_sym3(normal_matrix(kin.jacobian_rows(x)))
-            except UnreachableError as exc:
-                raise UnreachableError(f"the trajectory leaves the workspace {who} at sample {k} "
-                                       f"(t = {times[k]:.6g} s): {exc}", exc.leg, exc.shortfall) from None
-            except SingularityError as exc:
-                raise SingularityError(f"the trajectory meets a singularity {who} at sample {k} "
-                                       f"(t = {times[k]:.6g} s): {exc}", exc.kind, exc.measure) from None
-        raise
+        if status == legs.PARALLEL:
+            legs.raise_parallel(measure, f" at x = {tuple(round(v, 6) for v in positions[k].tolist())} m")
+        robot.raise_for(status, positions[k], leg)
+    except UnreachableError as exc:
+        raise UnreachableError(f"the trajectory leaves the workspace {who} at sample {k} "
+                               f"(t = {times[k]:.6g} s): {exc}", exc.leg, exc.shortfall) from None
+    except SingularityError as exc:
+        raise SingularityError(f"the trajectory meets a singularity {who} at sample {k} "
+                               f"(t = {times[k]:.6g} s): {exc}", exc.kind, exc.measure) from None
 
 
 class _Stop(Exception):
@@ -239,53 +241,23 @@ def _torque_list(out) -> list[float]:
     return arr.tolist()
 
 
-def _plant_stepper(plant, h: float, substeps: int):
-    """(x, v, τ) ↦ the plate state after ``substeps`` RK4 steps of h [s] with τ held (float
-    sequences in, tuples out): one compiled call for a plain SimplifiedModel, else RK4 in Python
-    around the plant's float hot path or its forward_dynamics."""
-    if type(plant) is SimplifiedModel:
-        dyn = SimplifiedPointDynamics(plant)
-        kernel, hot, mtot, itot, ok, limit = (_kernels.simplified_rk4, dyn.kin.hot, dyn.mtot, dyn.itot, _kernels.OK,
-                                              INVERSE_LIMIT)
-
-        def advance(x, v, tau):  # SimplifiedPointDynamics.rk4, without its conversions
-            status, x1, v1 = kernel(hot, mtot, itot, x, v, tuple(tau), h, substeps, limit)
-            if status != ok:
-                dyn.rk4(x, v, tau, h, substeps)  # raises the typed error
-            return x1, v1
-
-        return advance
-    if callable(getattr(plant, "step_floats", None)):  # a model's own fused RK4 (ClosedLoopModel)
-        step_floats = plant.step_floats
-
-        def advance(x, v, tau):
-            return step_floats(x, v, tau, h, substeps)
-
-        return advance
-    accel = _point_dynamics(plant)
-    if substeps == 1:
-        def advance(x, v, tau):
-            return rk4_floats(accel, x, v, tau, h)
-    else:
-        def advance(x, v, tau):
-            for _ in range(substeps):
-                x, v = rk4_floats(accel, x, v, tau, h)
-            return x, v
-    return advance
-
-
-def _point_dynamics(plant):
-    """ẍ = f(x, ẋ, Γ) on float sequences: a float fast path when the plant has one, else its forward_dynamics."""
-    if type(plant) is SimplifiedModel:
-        return SimplifiedPointDynamics(plant).acceleration
-    if callable(getattr(plant, "acceleration", None)):
-        return plant.acceleration  # a model's own float hot path (ClosedLoopModel)
-    fd = plant.forward_dynamics
-
-    def accel(x, v, tau):
-        return fd(np.array(x), np.array(v), np.array(tau)).tolist()
-
-    return accel
+@njit(cache=True)
+def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
+    """Row k of ``out`` (N, 4) = the four readings at plate position x: IK(x) [rad], plus
+    ``noise[k]`` if ``noise`` has rows, rounded to multiples of ``step`` [rad] if step > 0.
+    Returns (status, failing leg)."""
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.IK, work)
+    if status != legs.OK:
+        return status, i
+    noisy = noise.shape[0] > 0
+    for i in range(4):
+        a = work[i, legs.Q]
+        if noisy:
+            a = a + noise[k, i]
+        if step > 0.0:
+            a = step * math.floor(a / step + 0.5)
+        out[k, i] = a
+    return legs.OK, -1
 
 
 def _result(times, ref_pos, pos, vel, readings, taus, saturated, metadata, status="completed") -> SimulationResult:

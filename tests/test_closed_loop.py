@@ -43,12 +43,57 @@ def test_tree_velocity_is_the_derivative_of_the_assembly(full, rng):
         np.testing.assert_allclose(v, fd, rtol=1e-6, atol=1e-7)
 
 
-def test_scalar_hot_path_equals_vectorised_assembly(full, rng):
+def test_assembly_in_pinocchio_order_is_the_tree_in_r4pin_order(full, rng):
+    index = [full.model.idx_vs[full.model.getJointId(n)] for n in r4pin.description.tree_configuration_names()]
     for x, xd in zip(*random_states(rng, 50), strict=True):
         q_r, v_r = assemble_tree(full.params, x, xd)
-        q_s, v_s = full._scalar(x, xd)
-        np.testing.assert_allclose(q_s, q_r, atol=1e-15)
-        np.testing.assert_allclose(v_s, v_r, atol=1e-12)
+        tree = full.assemble(x, xd)
+        np.testing.assert_array_equal(tree.q[index], q_r)  # the same kernel, written through an index map
+        np.testing.assert_array_equal(tree.v[index], v_r)
+
+
+def _numerical_basis(model, x, xd):
+    """S and a₀ from the constraint Jacobian J and drift γ (Pinocchio): S[dep] = −J_dep⁻¹·J_plate,
+    a₀[dep] = −J_dep⁻¹·γ — a second algorithm for the closed form of velocity_basis."""
+    names = r4pin.description.tree_configuration_names()
+    idx = np.array([model.model.idx_vs[model.model.getJointId(n)] for n in names])
+    dep, plate = idx[:-3], idx[-3:]
+    tree = model.assemble(x, xd)
+    jac, gamma = model.constraint_jacobian(tree.q), model.constraint_drift(tree.q, tree.v)
+    s = np.zeros((15, 3))
+    s[plate] = np.eye(3)
+    s[dep] = -np.linalg.solve(jac[:, dep], jac[:, plate])
+    a0 = np.zeros(15)
+    a0[dep] = -np.linalg.solve(jac[:, dep], gamma)
+    return s, a0, jac, gamma
+
+
+LEG_ERRORS = r4pin.R4Params(
+    leg_arm_length_errors=(1e-3, -1e-3, 5e-4, 0.0),
+    leg_shoulder_errors=((0.0, 1e-3, 0.0), (0.0, 0.0, -5e-4), (0.0, 0.0, 0.0), (5e-4, 0.0, 0.0)))
+
+
+@pytest.mark.parametrize("p", [r4pin.R4Params(), LEG_ERRORS], ids=["nominal", "leg-errors"])
+def test_velocity_basis_spans_the_closures_null_space_and_a0_is_the_drift(p, rng):
+    """S (v = S·ẋ) and a₀ = Ṡ·ẋ in closed form (r4pin.legs) against Pinocchio's constraint Jacobian and
+    drift, and against finite differences of the assembly. The closed form and the linear solves agree to
+    a few hundred ulps of the largest entries (J_dep is well conditioned in the workspace)."""
+    model = ClosedLoopModel(p)
+    h = 1e-6
+    for x, xd in zip(*random_states(rng, 40, speed=3.0), strict=True):
+        s, a0 = model.velocity_basis(x, xd)
+        s_num, a0_num, jac, gamma = _numerical_basis(model, x, xd)
+        np.testing.assert_allclose(jac @ s, 0.0, atol=1e-12 * np.abs(s).max())  # S spans ker J
+        np.testing.assert_allclose(jac @ a0 + gamma, 0.0, atol=1e-12 * max(1.0, np.abs(gamma).max()))
+        np.testing.assert_allclose(s, s_num, rtol=0, atol=1e-13 * np.abs(s).max())
+        np.testing.assert_allclose(a0, a0_num, rtol=0, atol=1e-12 * max(1.0, np.abs(a0).max()))
+        # finite differences: S = dq_tree/dx, and a₀ = d/dt (S(x(t))·ẋ) along x(t) = x + t·ẋ (ẍ = 0);
+        # central differences err by O(h²) (about 1e-12 relative here) and by round-off O(ε/h) (1e-10)
+        fd_s = np.column_stack([(model.assemble(x + h * e).q - model.assemble(x - h * e).q) / (2 * h)
+                                for e in np.eye(3)])
+        np.testing.assert_allclose(s, fd_s, rtol=0, atol=1e-8 * np.abs(s).max())
+        fd_a0 = (model.assemble(x + h * xd, xd).v - model.assemble(x - h * xd, xd).v) / (2 * h)
+        np.testing.assert_allclose(a0, fd_a0, rtol=0, atol=1e-7 * max(1.0, np.abs(a0).max()))
 
 
 def test_nearest_assembled(full, rng):
@@ -62,8 +107,9 @@ def test_nearest_assembled(full, rng):
     x2, xd2 = full.nearest_assembled(tree.q + dq, tree.v + dv)
     assert np.linalg.norm(full.assemble(x2).q - tree.q - dq) <= np.linalg.norm(dq) + 1e-15
     assert np.linalg.norm(x2 - x) < 5e-3
-    m = full._tree_mass(full.assemble(x2).q)
-    s = full._velocity_basis(full.assemble(x2).q)
+    m = pin.crba(full.model, full.data, full.assemble(x2).q)
+    m = np.triu(m) + np.triu(m, 1).T
+    s, _ = full.velocity_basis(x2)
     # kinetic-metric orthogonality of the velocity projection
     np.testing.assert_allclose(s.T @ m @ (tree.v + dv - s @ xd2), 0, atol=1e-12)
 
@@ -110,7 +156,7 @@ def test_constraint_forces_balance_the_plate(no_gravity, rng):
         sol = model.forward_dynamics(x, xd, rng.normal(0, 20, 4), full_output=True)
         pin.forwardKinematics(model.model, model.data, sol.tree.q)
         on_plate = np.zeros(3)
-        for cm, force in zip(model._cmodels, sol.constraint_forces, strict=True):
+        for cm, force in zip(model.constraint_models, sol.constraint_forces, strict=True):
             on_plate -= (model.data.oMi[cm.joint1_id] * cm.joint1_placement).rotation @ force
         np.testing.assert_allclose(on_plate, model.params.plate_mass * sol.xddot, rtol=1e-9, atol=1e-9)
 

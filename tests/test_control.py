@@ -19,7 +19,6 @@ from r4pin import (
     pseudo_inverse,
     solve_forward_kinematics,
 )
-from r4pin._fastkin import PointKinematics, SimplifiedPointDynamics, null_vector
 from r4pin.control import CartesianPID, ComputedTorque, Controller, DualSpace, JointPID
 
 TS = 1e-4
@@ -33,49 +32,27 @@ def sample(rng, x=None):
     return TrajectorySample(x, rng.normal(0, 2, 3), rng.normal(0, 150, 3))
 
 
-# --------------------------------------------------------------- fast paths
-@pytest.mark.parametrize("p", [R4Params(), LEG_ERRORS], ids=["nominal", "leg-errors"])
-def test_point_kinematics_match_the_public_functions(p, rng):
-    kin = PointKinematics(p)
-    for x in workspace_points(rng, 40):
-        v = rng.normal(0, 3, 3)
-        q = inverse_kinematics(x, p)
-        np.testing.assert_allclose(kin.ik(x.tolist()), q, rtol=0, atol=1e-14)
-        qs, rows, jd = kin.joint_state(x.tolist(), v.tolist())
-        np.testing.assert_allclose(qs, q, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(rows, inverse_jacobian(x, p), rtol=1e-13, atol=1e-12)
-        np.testing.assert_allclose(kin.jacobian_rows(x.tolist()), rows, rtol=0, atol=0)
-        np.testing.assert_allclose(jd, inverse_jacobian_derivative_times_velocity(x, v, p), rtol=1e-12, atol=1e-10)
-        np.testing.assert_allclose(null_vector(rows), null_space(np.array(rows)), atol=1e-13)
-        # least-squares FK from inconsistent readings, cold and warm started
-        qn = q + rng.normal(0, 2e-4, 4)
-        ref = solve_forward_kinematics(qn, p).x
-        np.testing.assert_allclose(kin.fk(qn.tolist()), ref, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(kin.fk(qn.tolist(), (x + 1e-3).tolist()), ref, rtol=0, atol=1e-14)
-
-
-@pytest.mark.parametrize("itot", [0.012, 0.0093])
-def test_point_dynamics_is_the_simplified_model(itot, rng):
-    model = SimplifiedModel(LEG_ERRORS, itot=itot)
-    fast = SimplifiedPointDynamics(model)
-    for x in workspace_points(rng, 30):
-        v, tau = rng.normal(0, 3, 3), rng.normal(0, 30, 4)
-        np.testing.assert_allclose(fast.acceleration(x.tolist(), v.tolist(), tau.tolist()),
-                                   model.forward_dynamics(x, v, tau), rtol=1e-11, atol=1e-9)
-        mass, bias, rows, _ = fast.terms(x.tolist(), v.tolist())
-        terms = model.task_space_terms(x, v)
-        a, b, c, d, e, f = mass
-        np.testing.assert_allclose([[a, b, c], [b, d, e], [c, e, f]], terms.mass, rtol=1e-13)
-        np.testing.assert_allclose(bias, terms.bias, rtol=1e-11, atol=1e-11)
-
-
-def test_fast_ik_refuses_with_the_public_message(params):
-    far = [0.5, 0.0, -0.55]
+# --------------------------------------------------------------- typed errors
+def test_a_reference_out_of_reach_gives_the_public_error(params):
+    far = np.array([0.5, 0.0, -0.55])
     with pytest.raises(UnreachableError) as public:
         inverse_kinematics(far, params)
-    with pytest.raises(UnreachableError) as fast:
-        PointKinematics(params).ik(far)
-    assert str(fast.value) == str(public.value) and fast.value.leg == public.value.leg
+    ref = TrajectorySample(far, np.zeros(3), np.zeros(3))
+    for ctrl in (DualSpace(params), CartesianPID(params), JointPID(params)):
+        with pytest.raises(UnreachableError) as inside:
+            ctrl(0.0, inverse_kinematics(params.home, params), ref)
+        assert str(inside.value) == str(public.value) and inside.value.leg == public.value.leg
+
+
+def test_a_failed_sample_leaves_the_state_unchanged(params):
+    ctrl = DualSpace(params)
+    home = inverse_kinematics(params.home, params)
+    ref = TrajectorySample(np.array(params.home), np.zeros(3), np.zeros(3))
+    ctrl(0.0, home, ref)
+    before = ctrl.state.copy()
+    with pytest.raises(UnreachableError):
+        ctrl(1e-4, home, TrajectorySample(np.array([0.5, 0.0, -0.55]), np.zeros(3), np.zeros(3)))
+    np.testing.assert_array_equal(ctrl.state, before)
 
 
 # --------------------------------------------------------------- eq. (6)

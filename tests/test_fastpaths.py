@@ -1,46 +1,46 @@
-"""The hot-path versions against the reference implementations they replace (issue 7).
+"""The fast paths a plant or a model may provide (r4pin.plant), against plain references.
 
-Fused float functions (compiled with numba, r4pin._kernels) must do exactly
-the same floating-point operations as the plain ones: compared bit for bit,
-and whole runs compared bit for bit with the same kernels run as plain
-Python (NUMBA_DISABLE_JIT=1). Vectorised reference tables and the
-closed-loop model's float task-space terms take other routes to the same
-numbers: compared to 1e-12. No timings are asserted anywhere.
+- A fast stepper against classical RK4 written out here around the model's
+  own forward_dynamics (the same accelerations, summed in another order:
+  the states agree to a few ulps of their scale, bounded by 1e-15 relative
+  for one step of 0.1 ms, where |h·ẍ| ≪ |ẋ|).
+- The closed-loop model's fast terms (one KKT solve and a back-solve)
+  against task_space_terms (crba and rnea projected on S): two algorithms,
+  agreeing to 1e-12 relative (KKT matrix condition ≲ 1e4 in the workspace).
+- Subclasses keep the fast path unless they override the physics, and say so.
+- Whole runs compiled and run as Python (NUMBA_DISABLE_JIT=1): the same
+  source, so the same bits.
+
+No timings are asserted anywhere.
 """
 
-import math
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 from conftest import workspace_points
+from leg_reference import ik
 
+import r4pin
 from r4pin import (
-    CartesianPID,
+    ClosedLoopModel,
     ComputedTorque,
     DualSpace,
+    ParallelogramModel,
+    Plant,
     R4Params,
     SimplifiedModel,
+    SlowPathWarning,
     Spiral,
+    TaskSpaceModel,
     TrajectorySample,
     UnreachableError,
-    _kernels,
     simulate,
 )
-from r4pin._fastkin import (
-    PointKinematics,
-    SimplifiedPointDynamics,
-    ik_table,
-    inv_sym3,
-    joint_state_table,
-    normal_matrix,
-    rk4_floats,
-    sym_mul,
-)
 from r4pin.bench import run_bench
-from r4pin.closed_loop import ClosedLoopModel
 from r4pin.control import Controller
 
 P = R4Params()
@@ -48,6 +48,7 @@ LEG_ERRORS = R4Params(leg_arm_length_errors=(1e-3, -1e-3, 5e-4, 0.0),
                       leg_shoulder_errors=((0.0, 1e-3, 0.0), (0.0, 0.0, -5e-4), (0.0, 0.0, 0.0), (5e-4, 0.0, 0.0)))
 ROBOTS = pytest.mark.parametrize("p", [P, LEG_ERRORS], ids=["nominal", "leg-errors"])
 FAST_SPIRAL = Spiral(ramp_start=0.0, ramp_duration=0.3, duration=0.3)
+H = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -55,135 +56,191 @@ def closed():
     return ClosedLoopModel(P)
 
 
-class SlowClosedLoop(ClosedLoopModel):
-    """A subclass: ComputedTorque must then use task_space_terms (no fast path)."""
-
-
-class Hidden(Controller):
-    """Wraps a controller without forwarding prepare(): the per-sample path only."""
-
-    def __init__(self, inner):
-        super().__init__(inner.params)
-        self.inner = inner
-
-    def reset(self):
-        super().reset()
-        self.inner.reset()
-
-    def compute(self, t, q_measured, reference):
-        return self.inner(t, q_measured, reference)
-
-
 def _states(rng, n, speed=3.0):
     return workspace_points(rng, n), rng.normal(0, speed, (n, 3))
 
 
-# ------------------------------------------------------------------ fused floats: bit for bit
+def reference_rk4(model, x, v, tau, h):
+    """Classical RK4 of (ẋ, ẍ) = (v, forward_dynamics(x, v, τ)), written out."""
+    def f(y):
+        return np.concatenate([y[3:], model.forward_dynamics(y[:3], y[3:], tau)])
+
+    y = np.concatenate([x, v])
+    k1 = f(y)
+    k2 = f(y + h / 2 * k1)
+    k3 = f(y + h / 2 * k2)
+    k4 = f(y + h * k3)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+# ------------------------------------------------------------------ steppers and terms
 @ROBOTS
-def test_fused_kinematics_are_the_plain_ones_bit_for_bit(p, rng):
-    kin = PointKinematics(p)
-    dyn = SimplifiedPointDynamics(SimplifiedModel(p, itot=0.012))
-    for x, v in zip(*_states(rng, 200), strict=True):
-        x, v, tau = x.tolist(), v.tolist(), rng.normal(0, 5, 4).tolist()
-        rows, normal = kin.rows_and_normal(x)
-        assert rows == kin.jacobian_rows(x)
-        assert normal == normal_matrix(rows)
-        mass, bias, _, force = dyn.terms(x, v, tau)
-        assert dyn.mass_bias(x, v) == (mass, dyn.terms(x, v)[1])
-        assert dyn.acceleration(x, v, tau) == sym_mul(inv_sym3(mass), *(f - c for f, c in zip(force, bias,
-                                                                                               strict=True)))
+@pytest.mark.parametrize("make", [lambda p: SimplifiedModel(p, itot=0.012), lambda p: ClosedLoopModel(p),
+                                  lambda p: ClosedLoopModel(p, friction=r4pin.Friction(0.02, 0.1))],
+                         ids=["simplified", "closed-loop", "closed-loop-friction"])
+def test_fast_stepper_is_rk4_on_forward_dynamics(p, make, rng):
+    model = make(p)
+    step = model.fast_stepper(H, 1)
+    for x, v in zip(*_states(rng, 20), strict=True):
+        tau = rng.normal(0, 10, 4)
+        x1, v1 = step(tuple(x), tuple(v), tuple(tau))
+        want = reference_rk4(model, x, v, tau, H)
+        np.testing.assert_allclose(x1, want[:3], rtol=0, atol=1e-15 * max(1.0, np.abs(want[:3]).max()))
+        np.testing.assert_allclose(v1, want[3:], rtol=0, atol=1e-15 * max(1.0, np.abs(want[3:]).max())
+                                   + 1e-14 * H * np.abs(model.forward_dynamics(x, v, tau)).max())
 
 
-@ROBOTS
-def test_leg_major_assembly_is_the_scalar_one_reordered(p, rng):
-    model = ClosedLoopModel(p)
-    assert model._leg_major
-    for x, v in zip(*_states(rng, 100), strict=True):
-        q_r, v_r = model._scalar(x.tolist(), v.tolist())
-        q_p, v_p = model._scalar.leg_major(x.tolist(), v.tolist())
-        assert q_p == [q_r[k] for k in model._to_pin]
-        assert v_p == [v_r[k] for k in model._to_pin]
+def test_fast_stepper_substeps_are_repeated_steps(rng):
+    model = SimplifiedModel(P)
+    one, two = model.fast_stepper(H / 2, 1), model.fast_stepper(H / 2, 2)
+    x, v, tau = tuple(workspace_points(rng, 1)[0]), (0.5, -0.2, 0.1), (3.0, -1.0, 2.0, 0.5)
+    assert two(x, v, tau) == one(*one(x, v, tau), tau)  # the same compiled code, repeated
 
 
-def test_acceleration_hot_path_is_forward_dynamics(closed, rng):
-    general = ClosedLoopModel(P)
-    general._leg_major = False  # the path for a URDF whose joint order is not leg-major
-    for x, v in zip(*_states(rng, 50), strict=True):
-        tau = rng.normal(0, 5, 4)
-        fast = closed.acceleration(x.tolist(), v.tolist(), tau.tolist())
-        assert fast == general.acceleration(x.tolist(), v.tolist(), tau.tolist())
-        np.testing.assert_allclose(fast, closed.forward_dynamics(x, v, tau), rtol=1e-12, atol=1e-12)
+def test_parallelogram_stepper_is_rk4_on_forward_dynamics(rng):
+    model = ParallelogramModel(P)
+    x, v = workspace_points(rng, 1)[0], rng.normal(0, 1, 3)
+    tau = rng.normal(0, 10, 4)
+    x1, v1 = model.fast_stepper(H, 1)(tuple(x), tuple(v), tuple(tau))
+    want = reference_rk4(model, x, v, tau, H)
+    np.testing.assert_allclose(np.concatenate([x1, v1]), want, rtol=0, atol=1e-13)
+
+
+def test_closed_loop_fast_terms_are_task_space_terms(closed, rng):
+    terms_at = closed.fast_terms()
+    for x, v in zip(*_states(rng, 60), strict=True):
+        terms = closed.task_space_terms(x, v)
+        (a, b, c, d, e, f), cg = terms_at(tuple(x), tuple(v))
+        mass = np.array([[a, b, c], [b, d, e], [c, e, f]])
+        np.testing.assert_allclose(mass, terms.mass, rtol=0, atol=1e-12 * np.abs(terms.mass).max())
+        force = terms.bias + terms.gravity
+        np.testing.assert_allclose(cg, force, rtol=0, atol=1e-12 * np.abs(force).max())
+
+
+def test_simplified_fast_terms_are_task_space_terms(rng):
+    model = SimplifiedModel(LEG_ERRORS, itot=0.0093)
+    terms_at = model.fast_terms()
+    for x, v in zip(*_states(rng, 30), strict=True):
+        terms = model.task_space_terms(x, v)
+        (a, b, c, d, e, f), bias = terms_at(tuple(x), tuple(v))
+        np.testing.assert_array_equal([[a, b, c], [b, d, e], [c, e, f]], terms.mass)  # one kernel
+        np.testing.assert_array_equal(bias, terms.bias)
 
 
 def test_fast_paths_refuse_unreachable_states_with_the_typed_error(closed):
-    far, still = [0.6, 0.0, -0.5], [0.0, 0.0, 0.0]
-    dyn = SimplifiedPointDynamics(SimplifiedModel(P))
-    calls = [lambda: closed.point_terms(far, still), lambda: closed.acceleration(far, still, [0.0] * 4),
-             lambda: closed.step_floats(far, still, [0.0] * 4, 1e-4),
-             lambda: dyn.acceleration(far, still, [0.0] * 4), lambda: dyn.mass_bias(far, still),
-             lambda: dyn.rk4(far, still, [0.0] * 4, 1e-4, 2),
-             lambda: PointKinematics(P).rows_and_normal(far), lambda: PointKinematics(P).ik(far)]
+    far, still, zero = (0.6, 0.0, -0.5), (0.0, 0.0, 0.0), (0.0,) * 4
+    simple = SimplifiedModel(P)
+    calls = [lambda: closed.fast_terms()(far, still), lambda: closed.fast_stepper(H, 1)(far, still, zero),
+             lambda: simple.fast_stepper(H, 2)(far, still, zero), lambda: simple.fast_terms()(far, still),
+             lambda: ParallelogramModel(P).fast_stepper(H, 1)(far, still, zero)]
     for call in calls:
-        with pytest.raises(UnreachableError):
+        with pytest.raises(UnreachableError, match="leg"):
             call()
 
 
-@ROBOTS
-def test_compiled_ik_is_the_plain_one_bit_for_bit(p, rng):
-    kin = PointKinematics(p)
-    for x in workspace_points(rng, 300).tolist():
-        assert kin.ik(x) == kin.ik_reference(x)
+# ------------------------------------------------------------------ the plant interface
+def test_built_in_models_are_plants_and_task_space_models(closed):
+    for model in (SimplifiedModel(P), closed):
+        assert isinstance(model, Plant) and isinstance(model, TaskSpaceModel)
+        assert model.physics_overrides() == []
 
 
-@ROBOTS
-def test_compiled_rk4_steps_are_rk4_floats_bit_for_bit(p, rng):
-    model = ClosedLoopModel(p)
-    dyn = SimplifiedPointDynamics(SimplifiedModel(p, itot=0.012))
-    for x, v in zip(*_states(rng, 40), strict=True):
-        x, v, tau = tuple(x.tolist()), tuple(v.tolist()), rng.normal(0, 5, 4).tolist()
-        assert model.step_floats(x, v, tau, 1e-4) == rk4_floats(model.acceleration, x, v, tau, 1e-4)
-        two = rk4_floats(dyn._reference_acceleration, *rk4_floats(dyn._reference_acceleration, x, v, tau, 1e-4),
-                         tau, 1e-4)
-        assert dyn.rk4(x, v, tau, 1e-4, 2) == two
+def test_a_subclass_keeps_the_fast_path_unless_it_overrides_physics(rng):
+    class Labelled(ClosedLoopModel):
+        """A subclass that adds nothing physical."""
 
+        label = "mine"
 
-def test_closed_loop_step_of_a_subclass_uses_its_acceleration(rng):
     class Damped(ClosedLoopModel):
-        def acceleration(self, x, xdot, tau):
-            a = super().acceleration(x, xdot, tau)
-            return tuple(ai - 10.0 * vi for ai, vi in zip(a, xdot, strict=True))
+        def forward_dynamics(self, x, xdot, tau, full_output=False):
+            return super().forward_dynamics(x, xdot, tau) - 10.0 * np.asarray(xdot)
 
-    model, plain = Damped(P), ClosedLoopModel(P)
-    x, v = (0.01, -0.02, -0.45), (0.5, 0.2, -0.3)
-    assert model.step_floats(x, v, [1.0] * 4, 1e-4) == rk4_floats(model.acceleration, x, v, [1.0] * 4, 1e-4)
-    assert model.step_floats(x, v, [1.0] * 4, 1e-4) != plain.step_floats(x, v, [1.0] * 4, 1e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning for a subclass that keeps the physics
+        assert Labelled(P).fast_stepper(H, 1) is not None
+    damped = Damped(P)
+    with pytest.warns(SlowPathWarning, match="Damped overrides forward_dynamics"):
+        assert damped.fast_stepper(H, 1) is None
+    assert damped.physics_overrides() == ["forward_dynamics"]
+    # simulate then takes the subclass's dynamics (RK4 around its forward_dynamics)
+    plain = simulate(FAST_SPIRAL, DualSpace(P), ClosedLoopModel(P), duration=0.002)
+    slowed = simulate(FAST_SPIRAL, DualSpace(P), damped, duration=0.002)
+    assert np.abs(slowed.xdot - plain.xdot).max() > 1e-9
+    x, v, tau = plain.x[5], plain.xdot[5], plain.tau[5]
+    np.testing.assert_allclose(r4pin.plant.stepper_for(damped, H, 1)(x, v, tau)[1],
+                               reference_rk4(damped, x, v, tau, H)[3:], rtol=0, atol=1e-12)
 
 
+def test_computed_torque_uses_an_overriding_models_terms(rng):
+    class Heavier(SimplifiedModel):
+        def task_space_terms(self, x, xdot):
+            t = super().task_space_terms(x, xdot)
+            return r4pin.TaskSpaceTerms(2.0 * t.mass, t.bias, t.gravity, t.jm)
+
+    with pytest.warns(SlowPathWarning):
+        heavy = ComputedTorque(Heavier(P))
+    plain = ComputedTorque(SimplifiedModel(P))
+    x, v, a = np.array(P.home), np.zeros(3), np.array([0.0, 0.0, 50.0])
+    jm = r4pin.inverse_jacobian(x, P)
+    np.testing.assert_allclose(jm.T @ heavy.command(x, v, a), 2.0 * (jm.T @ plain.command(x, v, a)), rtol=1e-12)
+
+
+def test_computed_torque_on_the_closed_loop_model_matches_the_generic_path(closed, rng):
+    class Opaque:
+        """The closed-loop model behind an interface without fast paths."""
+
+        def __init__(self, model):
+            self.params, self.model = model.params, model
+
+        def task_space_terms(self, x, xdot):
+            return self.model.task_space_terms(x, xdot)
+
+    fast, slow = ComputedTorque(closed), ComputedTorque(Opaque(closed))
+    x = np.array([0.05, -0.03, -0.55])
+    for k in range(30):
+        xk = x + 1e-4 * k * np.array([1.0, -0.5, 0.2])
+        q = np.array([ik(P, i, xk) for i in range(4)])
+        ref = TrajectorySample(xk + 1e-4, rng.normal(0, 1, 3), rng.normal(0, 50, 3))
+        tau_fast, tau_slow = fast(k * 1e-4, q, ref), slow(k * 1e-4, q, ref)
+        np.testing.assert_allclose(tau_fast, tau_slow, rtol=0, atol=1e-12 * max(1.0, np.abs(tau_slow).max()))
+
+
+# ------------------------------------------------------------------ the simulator's encoders
 def test_encoder_readings_are_ik_plus_noise_rounded_to_counts(rng):
-    kin = PointKinematics(P)
-    step = 2.0 * math.pi / 2**17
-    xs = workspace_points(rng, 60).tolist()
-    noise = rng.normal(0.0, 1e-4, (len(xs), 4))
-    out = np.empty((len(xs), 4))
+    """Readings against the reference IK, plus noise, rounded to the nearest of 2^17 counts; the noise
+    keeps every value at least 1e-9 rad from a rounding boundary, far beyond the 1e-13 rad the two IKs
+    may differ by, so the counts must be equal."""
+    from r4pin.simulation import read_encoders
+
+    step = 2.0 * np.pi / 2**17
+    xs = workspace_points(rng, 60)
+    table = r4pin.legs.leg_table(P)
+    out, work = np.empty((len(xs), 4)), np.empty((4, r4pin.legs.OUT_COLUMNS))
     for k, x in enumerate(xs):
-        assert _kernels.read_encoders(kin.hot, tuple(x), noise, step, out, k) == _kernels.OK
-        expected = [step * math.floor((q + n) / step + 0.5) for q, n in zip(kin.ik_reference(x), noise[k].tolist(),
-                                                                             strict=True)]
-        assert out[k].tolist() == expected
-        assert _kernels.read_encoders(kin.hot, tuple(x), np.empty((0, 4)), 0.0, out, k) == _kernels.OK
-        assert out[k].tolist() == kin.ik_reference(x)
-    assert _kernels.read_encoders(kin.hot, (0.6, 0.0, -0.5), noise, step, out, 0) == _kernels.UNREACHABLE
+        q = np.array([ik(P, i, x) for i in range(4)])
+        noise = rng.normal(0.0, 1e-4, 4)
+        frac = (q + noise) / step - np.floor((q + noise) / step)
+        noise += np.where(np.abs(frac - 0.5) < 1e-4, 2e-4 * step, 0.0)  # away from a half count
+        row = np.tile(noise, (len(xs), 1))
+        assert read_encoders(table, *x, row, step, out, k, work)[0] == r4pin.legs.OK
+        np.testing.assert_array_equal(out[k], step * np.floor((q + noise) / step + 0.5))
+        assert read_encoders(table, *x, np.empty((0, 4)), 0.0, out, k, work)[0] == r4pin.legs.OK
+        np.testing.assert_allclose(out[k], q, rtol=0, atol=1e-13)
+    assert read_encoders(table, 0.6, 0.0, -0.5, row, step, out, 0, work)[0] == r4pin.legs.UNREACHABLE
 
 
+# ------------------------------------------------------------------ compiled = Python, same source
 _SAME_CODE_AS_PYTHON = """
 import sys
 import numpy as np
-from r4pin import ClosedLoopModel, ComputedTorque, DualSpace, R4Params, SimplifiedModel, Spiral, simulate
+from r4pin import (ClosedLoopModel, ComputedTorque, DualSpace, JointPID, R4Params, SimplifiedModel, Spiral,
+                   simulate)
 p = R4Params()
 short = Spiral(ramp_start=0.0, ramp_duration=0.3, duration=0.3)
 runs = [simulate(short, DualSpace(p, preload=5.0), SimplifiedModel(p), duration=0.02, quantization=2**17,
                  noise=1e-5, seed=3),
         simulate(short, ComputedTorque(SimplifiedModel(p)), SimplifiedModel(p), duration=0.02, substeps=2),
+        simulate(short, JointPID(p, kffa=0.01), SimplifiedModel(p), duration=0.02),
         simulate(short, ComputedTorque(ClosedLoopModel(p)), ClosedLoopModel(p), duration=0.003),
         simulate(short, DualSpace(p), ClosedLoopModel(p), duration=0.003)]
 np.save(sys.argv[1], np.vstack([np.hstack([r.x, r.xdot, r.tau, r.q_measured]) for r in runs]))
@@ -203,85 +260,7 @@ def test_compiled_runs_are_the_same_code_run_as_python_bit_for_bit(tmp_path):
     assert np.array_equal(outputs[0], outputs[1])
 
 
-# ------------------------------------------------------------------ other routes: 1e-12
-@ROBOTS
-def test_vectorised_reference_tables_are_the_per_point_functions(p, rng):
-    kin = PointKinematics(p)
-    x, v = _states(rng, 300)
-    q, jm, jd = joint_state_table(kin, x, v)
-    for k in range(len(x)):
-        qk, rows, jdk = kin.joint_state(x[k].tolist(), v[k].tolist())
-        np.testing.assert_allclose(q[k], qk, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(jm[k], rows, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(jd[k], jdk, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(ik_table(kin, x), [kin.ik(xk) for xk in x.tolist()], rtol=0, atol=1e-12)
-    far = np.vstack([x[:3], [[0.0, 0.0, -2.0]]])  # out of reach: no table (the per-point path raises)
-    assert joint_state_table(kin, far, np.zeros_like(far)) is None
-    assert ik_table(kin, far) is None
-
-
-def test_float_task_space_terms_are_task_space_terms(closed, rng):
-    for x, v in zip(*_states(rng, 60), strict=True):
-        terms = closed.task_space_terms(x, v)
-        (a, b, c, d, e, f), cg = closed.point_terms(x.tolist(), v.tolist())
-        mass = np.array([[a, b, c], [b, d, e], [c, e, f]])
-        np.testing.assert_allclose(mass, terms.mass, rtol=0, atol=1e-12 * np.abs(terms.mass).max())
-        force = terms.bias + terms.gravity
-        np.testing.assert_allclose(cg, force, rtol=0, atol=1e-12 * np.abs(force).max())
-
-
-def test_computed_torque_on_the_closed_loop_model_uses_its_float_terms(closed, rng):
-    fast, slow = ComputedTorque(closed), ComputedTorque(SlowClosedLoop(P))
-    assert fast._point_terms is not None and slow._point_terms is None
-    x = np.array([0.05, -0.03, -0.55])
-    for k in range(30):
-        xk = x + 1e-4 * k * np.array([1.0, -0.5, 0.2])
-        q = PointKinematics(P).ik(xk.tolist())
-        ref = TrajectorySample(xk + 1e-4, rng.normal(0, 1, 3), rng.normal(0, 50, 3))
-        tau_fast, tau_slow = fast(k * 1e-4, np.array(q), ref), slow(k * 1e-4, np.array(q), ref)
-        np.testing.assert_allclose(tau_fast, tau_slow, rtol=0, atol=1e-12 * max(1.0, np.abs(tau_slow).max()))
-
-
-# ------------------------------------------------------------------ prepare(): same torques
-@pytest.mark.parametrize("make", [lambda: DualSpace(P), lambda: CartesianPID(P), lambda: DualSpace(P, preload=0.3),
-                                  lambda: DualSpace(LEG_ERRORS)], ids=["dual", "pid", "preload", "leg-errors"])
-def test_prepared_reference_changes_no_torque(make):
-    plant = SimplifiedModel(P, itot=0.012)
-    prepared = make()
-    a = simulate(FAST_SPIRAL, prepared, plant, duration=0.05)
-    assert prepared._table is not None and prepared._table.next == len(a)  # every sample came from the table
-    b = simulate(FAST_SPIRAL, Hidden(make()), plant, duration=0.05)
-    np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-15)
-
-
-def test_prepared_table_is_used_only_in_order_and_for_its_reference(rng):
-    times = np.arange(5) * 1e-4
-    ref = FAST_SPIRAL.sample(times)
-    q = [np.array(PointKinematics(P).ik(x)) for x in ref.position.tolist()]
-
-    def sample(k, copy=False):
-        pick = (lambda a: a[k].copy()) if copy else (lambda a: a[k])
-        return TrajectorySample(*(pick(a) for a in ref))
-
-    plain, prepared = DualSpace(P), DualSpace(P)
-    prepared.prepare(times, ref)
-    for k in (0, 1):
-        np.testing.assert_allclose(prepared(times[k], q[k], sample(k)), plain(times[k], q[k], sample(k)), atol=1e-12)
-    assert prepared._table.next == 2
-    # a copy of the reference (not a view of the prepared arrays), then an out-of-order time: per-sample path
-    np.testing.assert_allclose(prepared(times[2], q[2], sample(2, copy=True)), plain(times[2], q[2], sample(2)),
-                               atol=1e-12)
-    np.testing.assert_allclose(prepared(times[4], q[4], sample(4)), plain(times[4], q[4], sample(4)), atol=1e-12)
-    assert prepared._table.next == 2
-    prepared.kffa = 0.0  # gains changed after prepare: the table (computed with feedforward) is not used
-    plain.kffa = 0.0
-    np.testing.assert_allclose(prepared(times[2], q[2], sample(2)), plain(times[2], q[2], sample(2)), atol=1e-12)
-    assert prepared._table.next == 2
-    prepared.reset()
-    assert prepared._table is None
-
-
+# ------------------------------------------------------------------ the prepare hook
 def test_simulate_prepares_after_reset():
     calls = []
 
@@ -298,6 +277,42 @@ def test_simulate_prepares_after_reset():
     calls.clear()  # the constructor resets too
     simulate(FAST_SPIRAL, controller, SimplifiedModel(P), duration=0.001)
     assert calls == ["reset", ("prepare", 11, (11, 3))]
+
+
+def test_a_controller_is_the_same_called_directly_or_by_simulate():
+    """simulate hands the controller the recorded readings and the reference; calling the same law
+    sample by sample (a fresh controller) gives the recorded torques exactly (one compiled law)."""
+    plant = SimplifiedModel(P, itot=0.012)
+    run = simulate(FAST_SPIRAL, DualSpace(P), plant, duration=0.01)
+    again = DualSpace(P)
+    ref = FAST_SPIRAL.sample(run.t)
+    for k in range(len(run)):
+        tau = again(run.t[k], run.q_measured[k], TrajectorySample(ref.position[k], ref.velocity[k],
+                                                                  ref.acceleration[k]))
+        np.testing.assert_array_equal(tau, run.tau[k])
+
+
+class Hidden(Controller):
+    """Wraps a controller (a user's controller calling a built-in one)."""
+
+    def __init__(self, inner):
+        super().__init__(inner.params)
+        self.inner = inner
+
+    def reset(self):
+        super().reset()
+        self.inner.reset()
+
+    def compute(self, t, q_measured, reference):
+        return self.inner(t, q_measured, reference)
+
+
+def test_a_wrapped_controller_gives_the_same_run():
+    plant = SimplifiedModel(P, itot=0.012)
+    a = simulate(FAST_SPIRAL, DualSpace(LEG_ERRORS), plant, duration=0.02)
+    b = simulate(FAST_SPIRAL, Hidden(DualSpace(LEG_ERRORS)), plant, duration=0.02)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.x, b.x)
 
 
 # ------------------------------------------------------------------ the benchmark runs

@@ -225,12 +225,11 @@ def test_singular_configuration_is_refused(params, direction):
 
 
 def test_parallel_singularity_is_refused():
-    from r4pin.kinematics import _check_parallel
-
     jm = np.array([[1.0, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0]])  # no z: rank 2
-    with pytest.raises(SingularityError) as info:
-        _check_parallel(jm)
-    assert info.value.kind == "parallel"
+    for f in (r4pin.pseudo_inverse, r4pin.null_space):
+        with pytest.raises(SingularityError) as info:
+            f(jm)
+        assert info.value.kind == "parallel"
 
 
 @pytest.mark.parametrize("bad", [[0.0, np.nan, -0.5], [np.inf, 0, -0.5], [0.0, 0.0], "home", [[0, 0, -0.5, 1]]])

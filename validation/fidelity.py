@@ -28,6 +28,7 @@ __all__ = [
     "torque_along",
     "fit_equivalent_parameters",
     "gravity_share",
+    "workspace_sample",
 ]
 
 
@@ -100,7 +101,8 @@ def mass_matrix_maps(models: ModelSet, heights=(-0.60, -0.55, -0.50), n: int = 4
     return out
 
 
-def _workspace_sample(rng, n: int, radius: float = 0.3, z=(-0.6, -0.5)) -> np.ndarray:
+def workspace_sample(rng, n: int, radius: float = 0.3, z=(-0.6, -0.5)) -> np.ndarray:
+    """(n, 3) plate positions [m] uniform in the paper's workspace cylinder (radius, height range z)."""
     r = radius * np.sqrt(rng.uniform(0, 1, n))
     phi = rng.uniform(0, 2 * np.pi, n)
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), rng.uniform(*z, n)])
@@ -117,7 +119,7 @@ def acceleration_errors(models: ModelSet, n: int = 2000, seed: int = 2011, max_s
     gravity (like for like), and with gravity (what ignoring it adds).
     """
     rng = np.random.default_rng(seed)
-    x = _workspace_sample(rng, n)
+    x = workspace_sample(rng, n)
     d = rng.normal(size=(n, 3))
     v = d / np.linalg.norm(d, axis=1, keepdims=True) * rng.uniform(0, max_speed, (n, 1))
     tau = rng.uniform(-max_torque, max_torque, (n, 4))
@@ -176,7 +178,7 @@ def fit_equivalent_parameters(models: ModelSet, n: int = 400, seed: int = 7, tra
     Itot·Jmᵀ·q̈ (gravity off), on every sample.
     """
     rng = np.random.default_rng(seed)
-    x = _workspace_sample(rng, n)
+    x = workspace_sample(rng, n)
     jm = inverse_jacobian(x, models.params)
     m_cl = models.full_no_gravity.mass_matrix(x)
     a_cols = np.stack([np.broadcast_to(np.eye(3), (n, 3, 3)).reshape(-1),

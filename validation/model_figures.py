@@ -1,23 +1,20 @@
 """The figures quoted for the kinematics and the two models: accuracy against independent references, and call times.
 
-Run: ``python validation/model_figures.py`` (seeded; the times depend on the machine). The accuracy figures are
-the same checks as the tests, over larger samples; the independent Lagrangian is tests/test_closed_loop.py's.
+Run: ``python -m r4pin.validation.model_figures`` (seeded; the times depend on the machine). The accuracy figures are
+the same checks as the tests, over larger samples. (The comparison with an independent Lagrangian of the full
+model is tests/test_closed_loop.py's; it stays in the tests, which this module does not import.)
 """
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 import r4pin
-from r4pin.closed_loop import ClosedLoopModel
+from r4pin import ClosedLoopModel
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from conftest import workspace_points  # noqa: E402
-from test_closed_loop import SpecFullModel  # noqa: E402
+from .fidelity import workspace_sample as workspace_points
 
 
 def _median_us(f, n: int = 200, repeats: int = 5) -> float:
@@ -81,20 +78,15 @@ def models(p: r4pin.R4Params, rng, n: int = 1000) -> None:
         worst[key] = max(worst[key], np.linalg.norm(a - b) / np.linalg.norm(b))
     for key, value in worst.items():
         print(f"{n} random states, {key}: {value:.2e}")
-    for gravity in (False, True):
-        model, spec = ClosedLoopModel(p, gravity=gravity), SpecFullModel(p, gravity)
-        diff = 0.0
-        for k in range(200):
-            ref = spec.forward_dynamics(x[k], xd[k], tau[k])
-            diff = max(diff, np.linalg.norm(model.forward_dynamics(x[k], xd[k], tau[k]) - ref) / np.linalg.norm(ref))
-        print(f"independent Lagrangian of the spec (gravity {'on' if gravity else 'off'}, 200 states): {diff:.2e}")
     validated = _median_us(lambda: full.forward_dynamics(x[0], xd[0], tau[0]))
-    xs, vs, ts = x[0].tolist(), xd[0].tolist(), tau[0].tolist()
-    hot = _median_us(lambda: full.acceleration(xs, vs, ts), 2000)
-    print(f"ClosedLoopModel.forward_dynamics (validated): {validated:.1f} µs; acceleration (hot path): {hot:.1f} µs")
+    step = full.fast_stepper(1e-4, 1)
+    xs, vs, ts = tuple(x[0].tolist()), tuple(xd[0].tolist()), tuple(tau[0].tolist())
+    hot = _median_us(lambda: step(xs, vs, ts), 2000)
+    print(f"ClosedLoopModel.forward_dynamics (validated): {validated:.1f} µs; one RK4 step (fast stepper): "
+          f"{hot:.1f} µs")
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # python -m r4pin.validation.model_figures
     params = r4pin.R4Params()
     kinematics(params, np.random.default_rng(20261213))
     models(params, np.random.default_rng(7))

@@ -98,7 +98,7 @@ def section_solver(rng, n=100):
                 model.prox = pin.ProximalSettings(1e-12, mu, iters)  # mu = 0 bypasses the constructor's check
                 for tree, tau, ref in zip(trees[g], taus, expected[g], strict=True):
                     try:
-                        sol = model._solve(tree, tau)
+                        sol = model.solve(tree, tau)
                     except r4pin.SingularityError:
                         nan += 1
                         continue
@@ -108,9 +108,9 @@ def section_solver(rng, n=100):
                     wdot = max(wdot, np.linalg.norm(sol.angular_acceleration))
             model = models[True]
             tree, tau_tree = trees[True][0], np.zeros(26)
-            tau_tree[model._motor] = taus[0]
+            tau_tree[model.motor_v_index] = taus[0]
             t_cd = best_time(lambda m=model, t=tree, tt=tau_tree: pin.constraintDynamics(
-                m.model, m.data, t.q, t.v, tt, m._cmodels, m._cdatas, m.prox))
+                m.model, m.data, t.q, t.v, tt, m.constraint_models, m.constraint_datas, m.prox))
             t_fd = best_time(lambda m=model: m.forward_dynamics(xs[0], xds[0], taus[0]))
             print(f"| {mu:g} | {iters} | {nan}/{2 * n} | {rel[True]:.1e} | {rel[False]:.1e} | {res:.1e} | {wdot:.1e} "
                   f"| {np.mean(used) if used else float('nan'):.1f} | {t_cd * 1e6:.1f} | {t_fd * 1e6:.1f} |")
@@ -157,7 +157,7 @@ def section_rotation(seconds=1.0):
     start = spiral.sample(10.0)
     state = PlateState.translation(start.position, start.velocity)
     x, v = start.position.copy(), start.velocity.copy()
-    motors = model._dep_q[[0, 5, 10, 15]]
+    motors = model.motor_q_index
     worst = dict(rot=0.0, omega=0.0, res=0.0, vres=0.0, dx=0.0, tau=0.0, err=0.0)
     tic = time.perf_counter()
     n = int(round(seconds / p.sample_time))
@@ -174,7 +174,7 @@ def section_rotation(seconds=1.0):
         worst["vres"] = max(worst["vres"], tree.velocity_residual)
         worst["dx"] = max(worst["dx"], float(np.linalg.norm(state.position - x)))
         worst["tau"] = max(worst["tau"], float(np.abs(tau).max()))
-        worst["err"] = max(worst["err"], float(np.linalg.norm(r.position - tree.q[model._plate_q[:3]])))
+        worst["err"] = max(worst["err"], float(np.linalg.norm(r.position - tree.q[model.plate_q_index[:3]])))
     wall = time.perf_counter() - tic
     print(f"{n} steps (RK4, dt = {p.sample_time} s), {wall:.1f} s wall ({wall / n * 1e3:.2f} ms/step incl. the "
           "ClosedLoopModel run)")
@@ -193,7 +193,7 @@ def section_perturbed(seconds=0.1, angle=1.5e-6):
     start = spiral.sample(10.0)
     axis = np.array([2.0, -2.0, 1.0]) / 3.0
     state = PlateState(start.position, angle * axis, start.velocity, np.zeros(3))
-    motors = model._dep_q[[0, 5, 10, 15]]
+    motors = model.motor_q_index
     rows = []
     n = int(round(seconds / p.sample_time))
     for k in range(n):

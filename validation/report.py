@@ -173,7 +173,7 @@ def fidelity_part(out: Path, quick: bool, progress: bool) -> dict:
     steps.update()
     # the tie (spec §2): dumbbell forearms reproduce the simplified model with Itot 0.0093
     rng = np.random.default_rng(5)
-    x = F._workspace_sample(rng, 50)
+    x = F.workspace_sample(rng, 50)
     v, tau = rng.normal(0, 2, (50, 3)), rng.normal(0, 20, (50, 4))
     dumbbell = r4pin.ClosedLoopModel(models.params, gravity=False, forearm="dumbbell")
     a_db = dumbbell.forward_dynamics(x, v, tau)

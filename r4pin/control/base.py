@@ -1,17 +1,16 @@
-"""The controller protocol every r4pin controller satisfies (R4-SPEC.md §3).
+"""The controller protocol every r4pin controller satisfies (docs/model.md §3).
 
 A controller runs once a sample, at t_k = k·Ts. It sees only the four
 measured joint positions q_m and the reference sample (x_d, ẋ_d, ẍ_d) at
 t_k, and returns the four motor torques Γ_k [N·m]; the simulator holds Γ_k
 over [t_k, t_k + Ts) and saturates it at ±Γmax, motor by motor, so a
 controller never clips its own output. State such as an integral lives in
-the controller and :meth:`Controller.reset` clears it.
+the controller (:attr:`Controller.state`, laid out in
+:mod:`r4pin.control.state`) and :meth:`Controller.reset` clears it.
 
-Before a run the simulator calls the optional hook
-:meth:`Controller.prepare` with every sample instant and the whole
-reference, so that a controller can precompute what depends on the
-reference only (the built-in ones: q_d = IK(x_d) and q̈_d, vectorised); the
-torques must be the same with or without it (to round-off).
+Before a run the simulator calls the optional hook :meth:`Controller.prepare`
+with every sample instant and the whole reference; the built-in controllers
+need nothing from it.
 
 A user-defined variant subclasses :class:`Controller` and writes
 :meth:`~Controller.compute`; :meth:`~Controller.measure`,
@@ -27,18 +26,23 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from .. import _kernels
-from .._fastkin import INVERSE_LIMIT, PointKinematics, inv_sym3, normal_matrix, null_vector
+from .. import _sym3, legs
 from ..errors import InvalidParameterError, SingularityError
+from ..legs import INVERSE_LIMIT, Legs
 from ..params import R4Params
 from ..trajectories import TrajectorySample
+from . import state as S
 
-__all__ = ["Controller", "PlateEstimate", "JointReference", "check_gain"]
+__all__ = ["Controller", "PlateEstimate", "JointReference", "check_gain", "FK_TOLERANCE", "FK_ITERATIONS"]
 
 #: FK of the plate estimate: step length [m] at which Gauss–Newton stops, and its iteration cap
 FK_TOLERANCE = 1e-10
 FK_ITERATIONS = 50
+
+#: Where a compiled law failed: at the measured configuration or at the reference
+MEASURED, REFERENCE = 0, 1
 
 
 class PlateEstimate(NamedTuple):
@@ -102,35 +106,30 @@ class Controller(ABC):
             raise InvalidParameterError(f"preload must be a finite number [N·m], got {preload!r}", "preload")
         self.sample_time = float(ts)
         self.preload = float(preload)
-        self._kin = PointKinematics(self.params)
-        self._state = np.zeros(_kernels.STATE_SIZE)
-        self._table = None
+        self._legs = Legs(self.params)
+        #: the per-run state (r4pin.control.state), updated in place by the compiled laws
+        self.state = np.zeros(S.SIZE)
 
     def reset(self) -> None:
-        """Forget the state of the previous run (integrals, previous errors, a prepared reference).
+        """Forget the state of the previous run (estimates, integrals, previous errors).
 
-        Subclasses that keep state extend this and call ``super().reset()``.
+        Subclasses that keep state of their own extend this and call ``super().reset()``.
         """
-        # the per-run state the compiled kernels update in place (r4pin._kernels.STATE_SIZE):
-        # the last two FK estimates, the integral, the previous error, the previous estimate
-        self._state = np.zeros(_kernels.STATE_SIZE)
-        self._table = None  # a _ReferenceTable from prepare()
+        self.state[:] = 0.0
 
     def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
         """Optional hook, called by :func:`r4pin.simulate` after :meth:`reset` and before the
         first sample, with every sample instant and the reference there.
 
-        A controller may precompute whatever depends on the reference only
-        (vectorised, once) and use it when ``compute(times[k], ·, reference
-        sample k)`` comes, in order; any other call must still be evaluated
-        the per-sample way. The torques must not depend on whether this was
-        called (beyond round-off). The default prepares nothing.
+        A controller may precompute whatever depends on the reference only;
+        the torques must not depend on whether this was called (beyond
+        round-off). The default does nothing.
 
         Args:
             times: (N,) sample instants t_k [s], increasing.
             reference: x_d, ẋ_d, ẍ_d at those instants, each (N, 3).
         """
-        self._table = None
+        return None
 
     @abstractmethod
     def compute(self, t: float, q_measured: np.ndarray, reference: TrajectorySample) -> np.ndarray:
@@ -154,88 +153,114 @@ class Controller(ABC):
         return f"{type(self).__name__}({inner}, sample_time={self.sample_time:g})"
 
     # ------------------------------------------------------------------
-    # helpers for controllers (NumPy in, NumPy out; the built-in
-    # controllers run their whole sample in one compiled kernel, r4pin._kernels)
+    # helpers for controllers of one's own (NumPy in, NumPy out; the same compiled code as the built-ins)
     def measure(self, q_measured) -> PlateEstimate:
         """x_m = FK(q_m) (warm-started from the previous samples), Jm and H at x_m."""
-        x, rows, ninv = self._estimate(_floats(q_measured))
-        jm = np.array(rows)
+        q = np.asarray(q_measured, dtype=float)
+        status, leg, x0, x1, x2, rows, ninv = measure(self._legs.table, self.state, q[0], q[1], q[2], q[3],
+                                                      FK_TOLERANCE, FK_ITERATIONS, INVERSE_LIMIT)
+        if status != legs.OK:
+            self._raise(status, leg, MEASURED, (x0, x1, x2), None)
         n = np.array([[ninv[0], ninv[1], ninv[2]], [ninv[1], ninv[3], ninv[4]], [ninv[2], ninv[4], ninv[5]]])
-        return PlateEstimate(np.array(x), jm, n @ jm.T)
+        return PlateEstimate(np.array([x0, x1, x2]), rows, n @ rows.T)
 
     def joint_reference(self, reference: TrajectorySample) -> JointReference:
         """q_d = IK(x_d), q̇_d and q̈_d = Jm·ẍ_d + J̇m·ẋ_d at x_d (exact, analytic)."""
-        xd = reference.position.tolist()
-        vd = reference.velocity.tolist()
-        q, rows, jd = self._kin.joint_state(xd, vd)
-        jm = np.array(rows)
-        return JointReference(np.array(q), jm @ reference.velocity, jm @ reference.acceleration + np.array(jd), jm)
+        xd = np.asarray(reference.position, dtype=float)
+        out = self._legs.evaluate(xd, np.asarray(reference.velocity, dtype=float), level=legs.VELOCITY)
+        jm = out[:, legs.JX:legs.JZ + 1].copy()
+        return JointReference(out[:, legs.Q].copy(), out[:, legs.QD].copy(),
+                              jm @ np.asarray(reference.acceleration, dtype=float) + out[:, legs.JD], jm)
 
     def distribute(self, force, estimate: PlateEstimate) -> np.ndarray:
         """Γ = Hᵀ·f (minimum norm, eq. 5) + preload·n, n spanning null(Jmᵀ) at x_m."""
-        tau = estimate.h.T @ np.asarray(force, dtype=float)
+        f = np.asarray(force, dtype=float)
+        tau = estimate.h.T @ f
         if self.preload:
-            tau = tau + self.preload * np.array(null_vector(estimate.jm.tolist()))
+            tau = tau + self.preload * np.array(_sym3.null_vector(np.ascontiguousarray(estimate.jm)))
         return tau
 
-    # float versions (the estimate through the compiled kernel) -------------
-    def _estimate(self, qm):
-        """(x_m, rows of Jm(x_m), (JmᵀJm)⁻¹ as 6 numbers) from the readings ``qm`` (4 floats).
-
-        FK is warm-started from the last estimate extrapolated linearly
-        (compiled: :func:`r4pin._kernels.estimate`).
-        """
-        q0, q1, q2, q3 = qm
-        status, x, rows, ninv = _kernels.estimate(self._kin.hot, self._state, q0, q1, q2, q3, FK_TOLERANCE,
-                                                  FK_ITERATIONS, INVERSE_LIMIT)
-        if status != _kernels.OK:
-            self._raise_estimate(qm)
-        return x, [tuple(r) for r in rows.tolist()], ninv
-
-    def _raise_estimate(self, qm):
-        """Evaluate the estimate the kernels refused in plain Python, which raises the typed error."""
-        st = self._state
-        held = st[6]
-        guess = None if held == 0 else ((2.0 * st[0] - st[3], 2.0 * st[1] - st[4], 2.0 * st[2] - st[5])
-                                        if held == 2 else (st[0], st[1], st[2]))
-        x = self._kin.fk(qm, guess, FK_TOLERANCE, FK_ITERATIONS)
-        inv_sym3(normal_matrix(self._kin.jacobian_rows(x)))
-        raise SingularityError(f"the plate estimate failed at q_m = {tuple(qm)}",  # pragma: no cover
-                               kind="parallel", measure=0.0)
+    def _raise(self, status: int, leg: int, side: int, x, reference):
+        """The typed error of a failed compiled law (at x_m, or at the reference x_d)."""
+        if side == REFERENCE:
+            self._legs.raise_for(status, np.asarray(reference.position, dtype=float), leg)
+        if status == legs.PARALLEL:
+            raise SingularityError(f"the plate estimate is singular at x_m = {tuple(round(v, 6) for v in x)}: "
+                                   "the four forearms do not fix the plate (parallel singularity)",
+                                   kind="parallel", measure=0.0)
+        self._legs.raise_for(status, x, leg)
 
 
-def _floats(values) -> list[float]:
-    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+# ---------------------------------------------------------------- kernels
+@njit(cache=True)
+def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
+    """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).
 
-
-class _ReferenceTable:
-    """Per-sample rows precomputed by :meth:`Controller.prepare`, handed out in order.
-
-    ``data`` is (N, 1 + m): column 0 the sample instant, then m precomputed
-    numbers. :meth:`index` gives k when called with t = times[k] for the
-    next k and a reference sample taken from the arrays that were prepared
-    (a view of the same position array); otherwise −1, and the caller
-    computes the sample itself.
+    x_m = FK(q_m) by Gauss–Newton warm-started from the last two estimates in
+    ``st`` (extrapolated linearly), Jm(x_m) into the rows of ``work`` (legs
+    level JACOBIAN). ``st``'s estimate history is updated on success only.
     """
+    held = st[S.HELD]
+    e = S.EST
+    p = S.EST_PREV
+    if held == 2.0:
+        g0, g1, g2 = 2.0 * st[e] - st[p], 2.0 * st[e + 1] - st[p + 1], 2.0 * st[e + 2] - st[p + 2]
+    else:
+        g0, g1, g2 = st[e], st[e + 1], st[e + 2]
+    residual = np.empty(4)
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    status, x0, x1, x2, _ = legs.forward(table, q0, q1, q2, q3, g0, g1, g2, held > 0.0, tol, iterations, limit,
+                                         residual)
+    if status != legs.OK:
+        return status, -1, x0, x1, x2, zero
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.JACOBIAN, work)
+    if status != legs.OK:
+        return status, i, x0, x1, x2, zero
+    a, b, c, d, f, h = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
+    ok, ninv, _ = _sym3.inv_sym3(a, b, c, d, f, h, limit)
+    if not ok:
+        return legs.PARALLEL, -1, x0, x1, x2, zero
+    if held > 0.0:
+        st[p], st[p + 1], st[p + 2] = st[e], st[e + 1], st[e + 2]
+    st[e], st[e + 1], st[e + 2] = x0, x1, x2
+    st[S.HELD] = min(held + 1.0, 2.0)
+    return legs.OK, -1, x0, x1, x2, ninv
 
-    __slots__ = ("data", "owner", "tag", "next", "times", "n")
 
-    def __init__(self, data: np.ndarray, position: np.ndarray, tag=None):
-        self.data = np.ascontiguousarray(data, dtype=float)
-        self.owner = position if position.base is None else position.base
-        self.tag = tag  # what the rows were computed for (e.g. the feedforward switch)
-        self.next = 0
-        self.times = self.data[:, 0].tolist()
-        self.n = len(data)
+@njit(cache=True)
+def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
+    """:func:`estimate` with Jm returned: (status, leg, x0, x1, x2, Jm (4, 3), (JmᵀJm)⁻¹)."""
+    work = np.empty((4, legs.OUT_COLUMNS))
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work)
+    return status, i, x0, x1, x2, work[:, legs.JX:legs.JZ + 1].copy(), ninv
 
-    def index(self, t: float, reference) -> int:
-        k = self.next
-        if k >= self.n:
-            return -1
-        try:
-            if self.times[k] != t or reference.position.base is not self.owner:
-                return -1
-        except AttributeError:  # not an array: not a sample of the prepared reference
-            return -1
-        self.next = k + 1
-        return k
+
+@njit(cache=True)
+def distribute(work, ninv, f0, f1, f2, preload, tau):
+    """τ = Hᵀ·f = Jm·(JmᵀJm)⁻¹·f (eq. 5, minimum norm) + preload·n (n spanning null(Jmᵀ),
+    leg 0's component ≥ 0), Jm the rows of ``work``; into ``tau`` (4,)."""
+    w0, w1, w2 = _sym3.sym_mul(ninv, f0, f1, f2)
+    for i in range(4):
+        tau[i] = work[i, legs.JX] * w0 + work[i, legs.JY] * w1 + work[i, legs.JZ] * w2
+    if preload != 0.0:
+        n0, n1, n2, n3 = _sym3.null_vector(work[:, legs.JX:legs.JZ + 1])
+        tau[0] = tau[0] + preload * n0
+        tau[1] = tau[1] + preload * n1
+        tau[2] = tau[2] + preload * n2
+        tau[3] = tau[3] + preload * n3
+
+
+@njit(cache=True)
+def pid(st, e0, e1, e2, kp, ki, kd, ts, ff0, ff1, ff2):
+    """The Cartesian PID of eq. (6) on the error e, plus a feedforward ff (state in ``st``):
+    f = Kp·e + Ki·Ts·Σ_{j≤k} e_j + ff + Kd·(e_k − e_{k−1})/Ts (no derivative term at k = 0;
+    docs/model.md §3)."""
+    i, pe = S.INTEGRAL, S.PREV_ERROR
+    i0, i1, i2 = st[i] + ts * e0, st[i + 1] + ts * e1, st[i + 2] + ts * e2
+    st[i], st[i + 1], st[i + 2] = i0, i1, i2
+    f0, f1, f2 = kp * e0 + ki * i0 + ff0, kp * e1 + ki * i1 + ff1, kp * e2 + ki * i2 + ff2
+    if st[S.HAS_PREV_ERROR] != 0.0:
+        kdt = kd / ts
+        f0, f1, f2 = f0 + kdt * (e0 - st[pe]), f1 + kdt * (e1 - st[pe + 1]), f2 + kdt * (e2 - st[pe + 2])
+    st[pe], st[pe + 1], st[pe + 2], st[S.HAS_PREV_ERROR] = e0, e1, e2, 1.0
+    return f0, f1, f2

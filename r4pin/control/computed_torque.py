@@ -1,17 +1,16 @@
-"""Cartesian computed torque on a user-supplied dynamic model."""
+"""Cartesian computed torque on a task-space model (r4pin.plant.TaskSpaceModel)."""
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
+from numba import njit
 
-from .. import _kernels
-from .._fastkin import SimplifiedPointDynamics, inv_sym3, normal_matrix, sym_mul
-from ..params import N_LEGS
+from .. import _sym3, legs, simplified
+from ..legs import INVERSE_LIMIT
 from ..simplified import SimplifiedModel
 from ..trajectories import TrajectorySample
-from .base import FK_ITERATIONS, FK_TOLERANCE, INVERSE_LIMIT, Controller, _floats, check_gain
+from . import state as S
+from .base import FK_ITERATIONS, FK_TOLERANCE, MEASURED, Controller, check_gain, distribute, estimate, pid
 
 __all__ = ["ComputedTorque"]
 
@@ -31,12 +30,10 @@ class ComputedTorque(Controller):
     ẍ_d + Kp'·e + …, see :meth:`command`.
 
     Args:
-        model: any object with ``task_space_terms(x, xdot)`` returning
-            ``mass`` (3, 3), ``bias`` (3,) and ``gravity`` (3,) [kg, N] and
-            with ``params`` (the nominal robot): a :class:`SimplifiedModel`,
-            a :class:`r4pin.ClosedLoopModel`, or your own. A plain
-            ``SimplifiedModel`` or ``ClosedLoopModel`` is evaluated through its
-            float fast path (same quantities, to round-off).
+        model: a task-space model (:class:`r4pin.plant.TaskSpaceModel`: ``params``
+            and ``task_space_terms(x, xdot)``): a :class:`SimplifiedModel`, a
+            :class:`r4pin.ClosedLoopModel`, or your own. A model's
+            ``fast_terms()`` is used when it has one (same quantities).
         kp [1/s²], ki [1/s³], kd [1/s]: acceleration-level gains. Default:
             the Table 3 gains divided by Mtot (``model.mtot`` if the model
             has one, else ``params.mtot``): Kp' = 24 242 s⁻², Ki' = 1818 s⁻³,
@@ -55,15 +52,17 @@ class ComputedTorque(Controller):
         self.kp = check_gain(p.kp / mtot if kp is None else kp, "kp")
         self.ki = check_gain(p.ki / mtot if ki is None else ki, "ki")
         self.kd = check_gain(p.kd / mtot if kd is None else kd, "kd")
-        self._fast = SimplifiedPointDynamics(model) if type(model) is SimplifiedModel else None
-        self._point_terms = model.point_terms if _is_closed_loop_model(model) else None
-        self._rows = np.zeros((N_LEGS, 3))  # Jm(x_m), written by the kernel each sample
+        fast_terms = getattr(model, "fast_terms", None)
+        self._terms = fast_terms() if callable(fast_terms) else None
+        # the whole sample in one compiled call when the model is the simplified one (and not overridden)
+        self._simplified = isinstance(model, SimplifiedModel) and self._terms is not None
+        self._work = np.empty((4, legs.OUT_COLUMNS))  # Jm(x_m), written by the kernel each sample
         self.reset()
 
     @property
     def integral(self) -> np.ndarray:
         """(3,) ∫e dt [m·s] so far."""
-        return self._state[7:10].copy()
+        return self.state[S.INTEGRAL:S.INTEGRAL + 3].copy()
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload}
@@ -71,54 +70,93 @@ class ComputedTorque(Controller):
     def __repr__(self) -> str:
         return f"{super().__repr__()[:-1]}, model={self.model!r})"
 
-    def _force(self, x, v, acc) -> list[float]:
+    def law_gains(self) -> tuple:
+        """(kp, ki, kd, Ts, preload, FK tolerance, FK iterations, inverse limit) as the kernels take them."""
+        return (self.kp, self.ki, self.kd, self.sample_time, self.preload, FK_TOLERANCE, float(FK_ITERATIONS),
+                INVERSE_LIMIT)
+
+    def _force(self, x, v, acc) -> tuple[float, float, float]:
         """M(x)·acc + c(x, v) + g(x) [N]."""
-        if self._fast is not None:
-            mass, bias = self._fast.mass_bias(x, v)
-        elif self._point_terms is not None:  # ClosedLoopModel: M and c + g as floats
-            mass, bias = self._point_terms(x, v)
-        else:
-            terms = self.model.task_space_terms(np.array(x), np.array(v))
-            return (terms.mass @ np.array(acc) + terms.bias + terms.gravity).tolist()
-        m0, m1, m2 = sym_mul(mass, *acc)
-        b0, b1, b2 = bias
-        return [m0 + b0, m1 + b1, m2 + b2]
+        if self._terms is not None:
+            (a, b, c, d, e, f), (b0, b1, b2) = self._terms(x, v)
+            return (a * acc[0] + b * acc[1] + c * acc[2] + b0, b * acc[0] + d * acc[1] + e * acc[2] + b1,
+                    c * acc[0] + e * acc[1] + f * acc[2] + b2)
+        terms = self.model.task_space_terms(np.array(x), np.array(v))
+        return tuple((terms.mass @ np.asarray(acc) + terms.bias + terms.gravity).tolist())
 
     def command(self, x, xdot, acceleration) -> np.ndarray:
         """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,): the torques that give the
         plate the acceleration ``acceleration`` at the state (x, ẋ), if the model is right."""
-        x, xdot = _floats(np.asarray(x, dtype=float)), _floats(np.asarray(xdot, dtype=float))
-        rows = self._kin.jacobian_rows(x)
-        f0, f1, f2 = self._force(x, xdot, _floats(np.asarray(acceleration, dtype=float)))
-        return _kernels.distribute(np.array(rows), inv_sym3(normal_matrix(rows)), f0, f1, f2, self.preload)
+        x = np.asarray(x, dtype=float)
+        est = self._legs.evaluate(x, level=legs.JACOBIAN)
+        jm = est[:, legs.JX:legs.JZ + 1]
+        f = self._force(tuple(x.tolist()), tuple(np.asarray(xdot, dtype=float).tolist()),
+                        tuple(np.asarray(acceleration, dtype=float).tolist()))
+        ok, ninv, measure = _sym3.inv_sym3(*_sym3.normal_matrix(np.ascontiguousarray(jm)), INVERSE_LIMIT)
+        if not ok:
+            legs.raise_parallel(measure)
+        tau = np.empty(4)
+        distribute(est, ninv, *f, self.preload, tau)
+        return tau
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        qm = _floats(q_measured)
-        q0, q1, q2, q3 = qm
-        xd0, xd1, xd2 = _floats(reference.position)
-        a0, a1, a2 = _floats(reference.acceleration)
-        gains = (self.kp, self.ki, self.kd, self.sample_time, self.preload)
-        fast = self._fast
-        if fast is not None:  # the whole sample compiled (r4pin._kernels)
-            status, tau = _kernels.computed_torque_simplified(
-                self._kin.hot, gains, self._state, xd0, xd1, xd2, a0, a1, a2, q0, q1, q2, q3, FK_TOLERANCE,
-                FK_ITERATIONS, INVERSE_LIMIT, fast.mtot, fast.itot)
-            if status != _kernels.OK:
-                self._raise_estimate(qm)
+        q = np.asarray(q_measured, dtype=float)
+        table, gains = self._legs.table, self.law_gains()
+        if self._simplified:
+            m = self.model
+            status, leg, side, x0, x1, x2, tau = law_simplified(table, gains, self.state, q, reference.position,
+                                                                reference.acceleration, m._legs.table, m.mtot, m.itot)
+            if status != legs.OK:
+                self._raise(status, leg, side, (x0, x1, x2), reference)
             return tau
-        rows = self._rows
-        status, x, v, acc, ninv = _kernels.computed_torque_acceleration(
-            self._kin.hot, gains, self._state, xd0, xd1, xd2, a0, a1, a2, q0, q1, q2, q3, FK_TOLERANCE,
-            FK_ITERATIONS, INVERSE_LIMIT, rows)
-        if status != _kernels.OK:
-            self._raise_estimate(qm)
-        f0, f1, f2 = self._force(x, v, acc)
-        return _kernels.distribute(rows, ninv, f0, f1, f2, self.preload)
+        work = self._work
+        status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, self.state, q, reference.position,
+                                                                     reference.acceleration, work)
+        if status != legs.OK:
+            self._raise(status, leg, MEASURED, (x0, x1, x2), reference)
+        f0, f1, f2 = self._force((x0, x1, x2), v, acc)
+        tau = np.empty(4)
+        distribute(work, ninv, f0, f1, f2, gains[4], tau)
+        return tau
 
 
-def _is_closed_loop_model(model) -> bool:
-    """``model`` is a plain :class:`r4pin.ClosedLoopModel` (not a subclass, which may
-    override ``task_space_terms``). Checked without importing Pinocchio: a ClosedLoopModel
-    can exist only if its module is loaded."""
-    module = sys.modules.get("r4pin.closed_loop")
-    return module is not None and type(model) is module.ClosedLoopModel
+@njit(cache=True)
+def command_acceleration(table, gains, st, q, xd, ad, work):
+    """The feedback part of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), commanded ẍ (3), (JmᵀJm)⁻¹).
+
+    ẋ_m is the backward difference of the estimates (zero at the first sample);
+    Jm(x_m) goes into ``work``.
+    """
+    kp, ki, kd, ts, _, tol, iterations, limit = gains
+    status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit, work)
+    zero = (0.0, 0.0, 0.0)
+    if status != legs.OK:
+        return status, i, x0, x1, x2, zero, zero, ninv
+    p = S.PREV_X
+    if st[S.HAS_PREV_X] != 0.0:
+        v = ((x0 - st[p]) / ts, (x1 - st[p + 1]) / ts, (x2 - st[p + 2]) / ts)
+    else:
+        v = zero
+    st[p], st[p + 1], st[p + 2], st[S.HAS_PREV_X] = x0, x1, x2, 1.0
+    acc = pid(st, xd[0] - x0, xd[1] - x1, xd[2] - x2, kp, ki, kd, ts, ad[0], ad[1], ad[2])
+    return legs.OK, -1, x0, x1, x2, v, acc, ninv
+
+
+@njit(cache=True)
+def law_simplified(table, gains, st, q, xd, ad, model_table, mtot, itot):
+    """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,))."""
+    tau = np.zeros(4)
+    work = np.empty((4, legs.OUT_COLUMNS))
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, work)
+    if status != legs.OK:
+        return status, i, MEASURED, x0, x1, x2, tau
+    model_work = np.empty((4, legs.OUT_COLUMNS))
+    status, i, (a, b, c, d, e, f), (b0, b1, b2) = simplified.terms(model_table, mtot, itot, x0, x1, x2, v[0], v[1],
+                                                                   v[2], model_work)
+    if status != legs.OK:
+        return status, i, MEASURED, x0, x1, x2, tau
+    m0 = a * acc[0] + b * acc[1] + c * acc[2] + b0
+    m1 = b * acc[0] + d * acc[1] + e * acc[2] + b1
+    m2 = c * acc[0] + e * acc[1] + f * acc[2] + b2
+    distribute(work, ninv, m0, m1, m2, gains[4], tau)
+    return legs.OK, -1, MEASURED, x0, x1, x2, tau

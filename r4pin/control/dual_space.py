@@ -1,15 +1,17 @@
 """The Cartesian PID family: the dual-space controller (paper eq. 6) and its
-feedforward-free baseline, the Cartesian PID (R4-SPEC.md §3)."""
+feedforward-free baseline, the Cartesian PID (docs/model.md §3)."""
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .. import _kernels
-from .._fastkin import ik_table, joint_state_table
+from .. import legs
+from ..legs import INVERSE_LIMIT
 from ..params import R4Params
 from ..trajectories import TrajectorySample
-from .base import FK_ITERATIONS, FK_TOLERANCE, INVERSE_LIMIT, Controller, _floats, _ReferenceTable, check_gain
+from . import state as S
+from .base import FK_ITERATIONS, FK_TOLERANCE, MEASURED, REFERENCE, Controller, check_gain, distribute, estimate, pid
 
 __all__ = ["DualSpace", "CartesianPID"]
 
@@ -23,11 +25,12 @@ class DualSpace(Controller):
 
     The PID acts in Cartesian space, so the four inconsistent encoders of a
     real robot cannot make it fight itself: H removes the part of q_d − q_m
-    along the null space of Jmᵀ. Discretisation (spec §3 defaults):
+    along the null space of Jmᵀ. Discretisation (docs/model.md §3):
     ė_k = (e_k − e_{k−1})/Ts with ė_0 = 0; ∫e ≈ Ts·Σ_{j≤k} e_j, the current
     sample included, no anti-windup; q̈_d and ẍ_d exact at t_k. x_m is the
     least-squares FK of the four readings. With ``preload`` a constant
-    internal torque is added along null(Jmᵀ(x_m)).
+    internal torque is added along null(Jmᵀ(x_m)). One sample is one
+    compiled call (:func:`law`).
 
     Args:
         params: the nominal robot; its Table 3 gains are the defaults.
@@ -63,65 +66,30 @@ class DualSpace(Controller):
     @property
     def integral(self) -> np.ndarray:
         """(3,) ∫e dt ≈ Ts·Σ e_j [m·s] so far."""
-        return self._state[7:10].copy()
+        return self.state[S.INTEGRAL:S.INTEGRAL + 3].copy()
 
     @property
     def error(self) -> np.ndarray | None:
         """(3,) the last Cartesian error e_k = H·(q_d − q_m) [m] (None before the first sample)."""
-        return self._state[10:13].copy() if self._state[13] else None
+        return self.state[S.PREV_ERROR:S.PREV_ERROR + 3].copy() if self.state[S.HAS_PREV_ERROR] else None
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "kffc": self.kffc, "kffa": self.kffa,
                 "preload": self.preload}
 
-    def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
-        """Precompute the reference side for the whole run, vectorised: q_d = IK(x_d), ẍ_d
-        and, with feedforward, q̈_d = Jm(x_d)·ẍ_d + J̇m(x_d)·ẋ_d (same operations as the
-        per-sample path; see :meth:`Controller.prepare`)."""
-        self._table = None
-        times = np.asarray(times, dtype=float)
-        pos, vel, acc = (np.asarray(a, dtype=float) for a in reference)
-        feedforward = bool(self.kffa)
-        if feedforward:
-            state = joint_state_table(self._kin, pos, vel)
-            if state is None:  # out of reach or singular: the per-sample path raises at the right sample
-                return
-            qd, jm, jd = state
-            qdd = jm[..., 0] * acc[:, 0:1] + jm[..., 1] * acc[:, 1:2] + jm[..., 2] * acc[:, 2:3] + jd
-        else:
-            qd = ik_table(self._kin, pos)
-            if qd is None:
-                return
-            qdd = np.zeros_like(qd)
-        self._table = _ReferenceTable(np.column_stack([times, qd, acc, qdd]), reference.position, feedforward)
+    def law_gains(self) -> tuple:
+        """The gains as :func:`law` takes them: (kp, ki, kd, kffc, kffa, Ts, preload, FK tolerance,
+        FK iterations, inverse limit)."""
+        return (self.kp, self.ki, self.kd, self.kffc, self.kffa, self.sample_time, self.preload, FK_TOLERANCE,
+                float(FK_ITERATIONS), INVERSE_LIMIT)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        qm = _floats(q_measured)
-        q0, q1, q2, q3 = qm
-        table = self._table
-        k = table.index(t, reference) if table is not None and table.tag == bool(self.kffa) else -1
-        if k >= 0:
-            refs = table.data
-        else:
-            refs, k = self._reference_row(t, reference), 0
-        status, tau = _kernels.dual_space(
-            self._kin.hot, (self.kp, self.ki, self.kd, self.kffc, self.kffa, self.sample_time, self.preload),
-            self._state, refs, k, q0, q1, q2, q3, FK_TOLERANCE, FK_ITERATIONS, INVERSE_LIMIT)
-        if status != _kernels.OK:
-            self._raise_estimate(qm)
+        status, leg, side, x0, x1, x2, tau = law(self._legs.table, self.law_gains(), self.state,
+                                                 np.asarray(q_measured, dtype=float), reference.position,
+                                                 reference.velocity, reference.acceleration)
+        if status != legs.OK:
+            self._raise(status, leg, side, (x0, x1, x2), reference)
         return tau
-
-    def _reference_row(self, t: float, reference: TrajectorySample) -> np.ndarray:
-        """(1, 12): t, q_d = IK(x_d), ẍ_d and (with feedforward) q̈_d = Jm(x_d)·ẍ_d + J̇m(x_d)·ẋ_d,
-        as :meth:`prepare` has them, for one sample."""
-        xd = _floats(reference.position)
-        ad = _floats(reference.acceleration)
-        if self.kffa:  # q_d, Jm(x_d) and J̇m(x_d)·ẋ_d from one evaluation of the legs
-            qd, rows_d, jd = self._kin.joint_state(xd, _floats(reference.velocity))
-            qdd = [r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j for (r0, r1, r2), j in zip(rows_d, jd, strict=True)]
-        else:
-            qd, qdd = self._kin.ik(xd), [0.0] * 4
-        return np.array([[t, *qd, *ad, *qdd]])
 
 
 class CartesianPID(DualSpace):
@@ -142,3 +110,39 @@ class CartesianPID(DualSpace):
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload}
+
+
+@njit(cache=True)
+def law(table, gains, st, q, xd, vd, ad):
+    """One sample of eq. (6): (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
+
+    ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
+    (3,) the reference sample. On a status other than OK the state is unchanged.
+    """
+    kp, ki, kd, kffc, kffa, ts, preload, tol, iterations, limit = gains
+    tau = np.zeros(4)
+    ref = np.empty((4, legs.OUT_COLUMNS))
+    status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
+                           ref)
+    if status != legs.OK:
+        return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
+    work = np.empty((4, legs.OUT_COLUMNS))
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work)
+    if status != legs.OK:
+        return status, i, MEASURED, x0, x1, x2, tau
+    # Jmᵀ·(q_d − q_m), accumulated leg by leg; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m) (eq. 4)
+    dq0, dq1, dq2, dq3 = ref[0, legs.Q] - q0, ref[1, legs.Q] - q1, ref[2, legs.Q] - q2, ref[3, legs.Q] - q3
+    jx, jy, jz = legs.JX, legs.JY, legs.JZ
+    g0 = 0.0 + work[0, jx] * dq0 + work[1, jx] * dq1 + work[2, jx] * dq2 + work[3, jx] * dq3
+    g1 = 0.0 + work[0, jy] * dq0 + work[1, jy] * dq1 + work[2, jy] * dq2 + work[3, jy] * dq3
+    g2 = 0.0 + work[0, jz] * dq0 + work[1, jz] * dq1 + work[2, jz] * dq2 + work[3, jz] * dq3
+    a, b, c, d, e_, f_ = ninv
+    e0, e1, e2 = a * g0 + b * g1 + c * g2, b * g0 + d * g1 + e_ * g2, c * g0 + e_ * g1 + f_ * g2
+    f0, f1, f2 = pid(st, e0, e1, e2, kp, ki, kd, ts, kffc * ad[0], kffc * ad[1], kffc * ad[2])
+    distribute(work, ninv, f0, f1, f2, preload, tau)
+    if kffa != 0.0:
+        for i in range(4):
+            qdd = ref[i, jx] * ad[0] + ref[i, jy] * ad[1] + ref[i, jz] * ad[2] + ref[i, legs.JD]
+            tau[i] = tau[i] + kffa * qdd
+    return legs.OK, -1, MEASURED, x0, x1, x2, tau

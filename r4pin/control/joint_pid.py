@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
+from .. import legs
 from ..errors import InvalidParameterError
 from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
-from .base import Controller, _floats, check_gain
+from . import state as S
+from .base import REFERENCE, Controller, check_gain
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -63,15 +66,10 @@ class JointPID(Controller):
         self.kffa = check_gain(kffa, "kffa")
         self.reset()
 
-    def reset(self) -> None:
-        super().reset()
-        self._integral = [0.0] * N_LEGS
-        self._error = None
-
     @property
     def integral(self) -> np.ndarray:
         """(4,) ∫Δq dt ≈ Ts·Σ Δq_j [rad·s] so far."""
-        return np.array(self._integral)
+        return self.state[S.INTEGRAL:S.INTEGRAL + N_LEGS].copy()
 
     def gains(self) -> dict[str, float]:
         out = {}
@@ -80,25 +78,43 @@ class JointPID(Controller):
         out["kffa"] = self.kffa
         return out
 
+    def law_gains(self) -> tuple:
+        """(Kp (4), Ki (4), Kd (4), Kffa, Ts) as :func:`law` takes them."""
+        return (*self.kp, *self.ki, *self.kd, self.kffa, self.sample_time)
+
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        kin, ts = self._kin, self.sample_time
-        qm = _floats(q_measured)
-        xd = reference.position.tolist()
-        if self.kffa:
-            qd, rows, jd = kin.joint_state(xd, reference.velocity.tolist())
-        else:
-            qd = kin.ik(xd)
-        err = [a - b for a, b in zip(qd, qm, strict=True)]
-        self._integral = integral = [i + ts * e for i, e in zip(self._integral, err, strict=True)]
-        prev, self._error = self._error, err
-        tau = [kp * e + ki * s for kp, e, ki, s in zip(self.kp, err, self.ki, integral, strict=True)]
-        if prev is not None:
-            tau = [t_ + d * (e - ep) / ts for t_, d, e, ep in zip(tau, self.kd, err, prev, strict=True)]
-        if self.kffa:
-            ad = reference.acceleration.tolist()
-            tau = [t_ + self.kffa * (r0 * ad[0] + r1 * ad[1] + r2 * ad[2] + j)
-                   for t_, (r0, r1, r2), j in zip(tau, rows, jd, strict=True)]
-        return np.array(tau)
+        status, leg, tau = law(self._legs.table, self.law_gains(), self.state, np.asarray(q_measured, dtype=float),
+                               reference.position, reference.velocity, reference.acceleration)
+        if status != legs.OK:
+            self._raise(status, leg, REFERENCE, None, reference)
+        return tau
+
+
+@njit(cache=True)
+def law(table, gains, st, q, xd, vd, ad):
+    """One sample of the joint PID: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`."""
+    kffa, ts = gains[12], gains[13]
+    tau = np.zeros(4)
+    ref = np.empty((4, legs.OUT_COLUMNS))
+    status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
+                           ref)
+    if status != legs.OK:
+        return status, i, tau
+    derivative = st[S.HAS_PREV_ERROR] != 0.0
+    for i in range(4):
+        e = ref[i, legs.Q] - q[i]
+        integral = st[S.INTEGRAL + i] + ts * e
+        st[S.INTEGRAL + i] = integral
+        u = gains[i] * e + gains[4 + i] * integral
+        if derivative:
+            u = u + gains[8 + i] * (e - st[S.PREV_ERROR + i]) / ts
+        st[S.PREV_ERROR + i] = e
+        if kffa != 0.0:
+            u = u + kffa * (ref[i, legs.JX] * ad[0] + ref[i, legs.JY] * ad[1] + ref[i, legs.JZ] * ad[2]
+                            + ref[i, legs.JD])
+        tau[i] = u
+    st[S.HAS_PREV_ERROR] = 1.0
+    return legs.OK, -1, tau
 
 
 def _per_motor(value, name: str) -> tuple[float, ...]:

@@ -1,0 +1,454 @@
+"""The legs of the R4: the single source of every formula of a leg's kinematics.
+
+Frames (docs/model.md §1): base frame at the centre of the actuator circle,
+z up, the plate below. Leg i stands at azimuth α_i = i·π/2 with radial unit
+vector u_i = (cos α_i, sin α_i, 0) and actuator axis t_i = ẑ × u_i;
+
+- shoulder A_i = rb·u_i (+ the leg's shoulder error), elbow
+  B_i = A_i + li·(cos q_i·u_i − sin q_i·ẑ) (q_i > 0 turns the arm down),
+- plate attachment C_i = x + rtp·u_i, forearm d_i = C_i − B_i, |d_i| = Li.
+
+One leg at one plate state (x, ẋ) is evaluated by :func:`leg` (numba),
+level by level:
+
+- ``IK``: q_i = −atan2(c, a) − acos(K/R), elbow out, where p = C_i − A_i,
+  a = p·u_i, c = p·ẑ, R = √(a² + c²), K = (|p|² + li² − Li²)/(2·li); cos q
+  and sin q come from the same triangle (q = −φ − ψ). The plate must hang
+  below the elbow (d_i·ẑ < 0): the mirrored assembly above it is refused.
+- ``JACOBIAN``: row i of Jm (q̇ = Jm·ẋ, paper eq. 2): d_iᵀ/(d_i·s_i) with
+  s_i = ∂B_i/∂q_i; refused when |d_i·s_i|/(li·Li) < SERIAL_SINGULARITY_TOLERANCE.
+- ``VELOCITY``: q̇_i and (J̇m·ẋ)_i = (|ḋ_i|² + q̇_i²·d_i·(B_i − A_i))/(d_i·s_i),
+  ḋ_i = ẋ − s_i·q̇_i (the joint acceleration at ẍ = 0).
+- ``TREE``: the forearm's universal-joint angles in the arm frame
+  R = Rz(α_i)·Ry(q_i): direction l = Ry(q)ᵀ·Rz(α)ᵀ·d/Li = (−cos θ2·sin θ1,
+  sin θ2, −cos θ2·cos θ1), swing θ1 = atan2(−l_x, −l_z), tilt θ2 = asin(l_y),
+  and their rates (l̇ = Rᵀ·ḋ/Li − ω × l, ω = (0, q̇, 0)).
+- ``TREE_ACCEL``: the rows of θ̇ = (∂θ/∂x)·ẋ (the velocity basis S of the
+  closed-loop tree) and θ̈ at ẍ = 0 (its a₀ = Ṡ·ẋ), from
+  l̈ = Rᵀ·d̈/Li − 2ω × l̇ − ω × (ω × l) − ω̇ × l with d̈ = (B − A)·q̇² − s·(J̇m·ẋ).
+
+The robot's constants live in one table (:func:`leg_table`, built once per
+:class:`R4Params`); everything public in :mod:`r4pin.kinematics`, the
+controllers, the simplified model and the closed-loop tree assembly
+evaluates legs through :func:`leg`. :meth:`Legs.raise_for` is the one place
+that turns a status into the typed error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from .errors import SingularityError, UnreachableError
+from .params import N_LEGS, R4Params
+
+__all__ = [
+    "LegGeometry",
+    "leg_geometry",
+    "leg_table",
+    "Legs",
+    "raise_parallel",
+    "SERIAL_SINGULARITY_TOLERANCE",
+    "PARALLEL_SINGULARITY_TOLERANCE",
+    "INVERSE_LIMIT",
+    "OK",
+    "UNREACHABLE",
+    "SERIAL",
+    "PARALLEL",
+    "MIRRORED",
+    "NONFINITE",
+    "IK",
+    "JACOBIAN",
+    "VELOCITY",
+    "TREE",
+    "TREE_ACCEL",
+]
+
+#: A leg is serially singular when |sin| of the angle between its forearm and
+#: its elbow's direction of motion falls below this: its joint rate per unit
+#: plate velocity then exceeds 1/(tolerance·li) = 5000 rad/m.
+SERIAL_SINGULARITY_TOLERANCE = 1e-3
+
+#: Jm is parallel-singular (the plate loses stiffness in some direction) when
+#: det(JmᵀJm)/(trace(JmᵀJm)/3)³ — about (σ_min/σ_max)² for a well-spread
+#: spectrum — falls below this squared. The same test guards every 3×3
+#: normal-equation solve (forward kinematics, H = Jm⁺).
+PARALLEL_SINGULARITY_TOLERANCE = 1e-6
+
+#: det/(trace/3)³ threshold of the 3×3 inverses (r4pin._sym3.inv_sym3)
+INVERSE_LIMIT = PARALLEL_SINGULARITY_TOLERANCE**2
+
+# ---------------------------------------------------------------- statuses (kernels never raise)
+OK, UNREACHABLE, SERIAL, PARALLEL, MIRRORED, NONFINITE = 0, 1, 2, 3, 4, 5
+
+# ---------------------------------------------------------------- evaluation levels
+IK, JACOBIAN, VELOCITY, TREE, TREE_ACCEL = 0, 1, 2, 3, 4
+
+# ---------------------------------------------------------------- the constant table, one row a leg
+# u, t (their x, y: both lie in the base plane), o = rtp·u − A (so p = x + o), li, Li, li², Li², 2·li,
+# the serial threshold tol·Li·li, the shoulder A
+UX, UY, TX, TY, OX, OY, OZ, ARM, FOREARM, ARM2, FOREARM2, TWO_ARM, SERIAL_LIMIT, AX, AY, AZ = range(16)
+TABLE_COLUMNS = 16
+
+# ---------------------------------------------------------------- what leg() writes, one row a leg
+# q, the row of Jm, q̇, J̇m·ẋ, swing and tilt angles, their rates, their accelerations at ẍ = 0,
+# and their rows of the velocity basis (∂θ/∂x)
+Q, JX, JY, JZ, QD, JD, SWING, TILT, SWING_D, TILT_D, SWING_A0, TILT_A0 = range(12)
+SWING_S, TILT_S = 12, 15  # three numbers each
+OUT_COLUMNS = 18
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """Per-leg geometric quantities, stacked over the four legs (base frame).
+
+    Attributes:
+        u: (4, 3) radial unit vectors u_i.
+        t: (4, 3) actuator axes t_i = ẑ × u_i.
+        shoulders: (4, 3) shoulder points A_i [m].
+        arm_lengths: (4,) li [m].
+        forearm_lengths: (4,) Li [m].
+        plate_offsets: (4, 3) rtp·u_i, attachment points relative to x [m].
+    """
+
+    u: np.ndarray
+    t: np.ndarray
+    shoulders: np.ndarray
+    arm_lengths: np.ndarray
+    forearm_lengths: np.ndarray
+    plate_offsets: np.ndarray
+
+
+@lru_cache(maxsize=64)
+def leg_geometry(params: R4Params) -> LegGeometry:
+    """The per-leg arrays of ``params`` (cached; arrays are read-only)."""
+    alpha = np.array(params.leg_azimuths)
+    u = np.stack([np.cos(alpha), np.sin(alpha), np.zeros(N_LEGS)], axis=1)
+    t = np.cross([0.0, 0.0, 1.0], u)
+    shoulders = params.base_radius * u + np.array(params.leg_shoulder_errors, dtype=float)
+    arms = params.arm_length + np.array(params.leg_arm_length_errors, dtype=float)
+    forearms = np.full(N_LEGS, params.forearm_length)
+    plate = params.plate_radius * u
+    geo = LegGeometry(u, t, shoulders, arms, forearms, plate)
+    for a in (u, t, shoulders, arms, forearms, plate):
+        a.setflags(write=False)
+    return geo
+
+
+@lru_cache(maxsize=64)
+def leg_table(params: R4Params) -> np.ndarray:
+    """The (4, TABLE_COLUMNS) constant table of :func:`leg` for ``params`` (cached, read-only)."""
+    g = leg_geometry(params)
+    table = np.empty((N_LEGS, TABLE_COLUMNS))
+    for i in range(N_LEGS):
+        li, Li = float(g.arm_lengths[i]), float(g.forearm_lengths[i])
+        o = g.plate_offsets[i] - g.shoulders[i]
+        table[i] = (g.u[i, 0], g.u[i, 1], g.t[i, 0], g.t[i, 1], o[0], o[1], o[2], li, Li, li * li, Li * Li,
+                    2.0 * li, SERIAL_SINGULARITY_TOLERANCE * Li * li, *g.shoulders[i])
+    table.setflags(write=False)
+    return table
+
+
+# ---------------------------------------------------------------- kernels
+@njit(cache=True)
+def _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez):
+    """(θ̇1, θ̇2, l̇x, l̇z): the forearm's swing and tilt rates, and the rates of its direction's arm-frame
+    x and z components, for a forearm rate ḋ = (ex, ey, ez) and q̇ (l̇ = Ry(q)ᵀ·ḋ/Li − ω × l)."""
+    ex, ey, ez = ex / Li, ey / Li, ez / Li
+    du, dt, dz = ex * ux + ey * uy, ex * tx + ey * ty, ez
+    lxd = cq * du - sq * dz - qd * lz
+    lzd = sq * du + cq * dz + qd * lx
+    return (lz * lxd - lx * lzd) / den, dt / cos_tilt, lxd, lzd
+
+
+@njit(cache=True)
+def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
+    """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row ``out`` (OUT_COLUMNS,).
+
+    Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL); ``out`` holds the
+    quantities of every level reached. ẋ is read from level VELOCITY on.
+    """
+    ux, uy, tx, ty = table[i, UX], table[i, UY], table[i, TX], table[i, TY]
+    li, Li = table[i, ARM], table[i, FOREARM]
+    px, py, pz = x0 + table[i, OX], x1 + table[i, OY], x2 + table[i, OZ]
+    a = px * ux + py * uy
+    b = px * tx + py * ty
+    r2 = a * a + pz * pz
+    k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) / table[i, TWO_ARM]
+    r = math.sqrt(r2)
+    cos_psi = k / r if r2 > 0.0 else 2.0
+    if not -1.0 <= cos_psi <= 1.0:
+        return UNREACHABLE
+    sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
+    cos_phi, sin_phi = a / r, pz / r
+    cq = cos_phi * cos_psi - sin_phi * sin_psi  # q = −φ − ψ
+    sq = -(sin_phi * cos_psi + cos_phi * sin_psi)
+    lc, ls = li * cq, li * sq
+    dz = pz + ls  # forearm d = C − B: its z component
+    if not dz < 0.0:
+        return MIRRORED
+    q = -math.atan2(pz, a) - math.acos(cos_psi)
+    out[Q] = (q + _PI) % _TWO_PI - _PI
+    if level == IK:
+        return OK
+    ax, ay = lc * ux, lc * uy  # B − A = (ax, ay, −ls)
+    dx, dy = px - ax, py - ay
+    sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
+    ds = dx * sx + dy * sy + dz * sz
+    if abs(ds) < table[i, SERIAL_LIMIT]:
+        return SERIAL
+    jx, jy, jz = dx / ds, dy / ds, dz / ds
+    out[JX], out[JY], out[JZ] = jx, jy, jz
+    if level == JACOBIAN:
+        return OK
+    qd = jx * v0 + jy * v1 + jz * v2
+    ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd  # ḋ
+    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) / ds
+    out[QD], out[JD] = qd, jd
+    if level == VELOCITY:
+        return OK
+    du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
+    lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz  # forearm direction in the arm frame
+    tilt = math.asin(ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0))
+    cos_tilt = math.cos(tilt)
+    den = lx * lx + lz * lz
+    swing_d, tilt_d, lxd, lzd = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez)
+    out[SWING], out[TILT], out[SWING_D], out[TILT_D] = math.atan2(-lx, -lz), tilt, swing_d, tilt_d
+    if level == TREE:
+        return OK
+    # rows of ∂θ/∂x: the rates for ẋ = e_x, e_y, e_z (q̇ = Jm row, ḋ = e − s·q̇)
+    for col in range(3):
+        jc = jx if col == 0 else (jy if col == 1 else jz)
+        wx = (1.0 if col == 0 else 0.0) - sx * jc
+        wy = (1.0 if col == 1 else 0.0) - sy * jc
+        wz = (1.0 if col == 2 else 0.0) - sz * jc
+        s1, s2, _, _ = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, jc, wx, wy, wz)
+        out[SWING_S + col] = s1
+        out[TILT_S + col] = s2
+    # θ̈ at ẍ = 0: d̈ = (B − A)·q̇² − s·(J̇m·ẋ), then l̈ in the arm frame (see the module docstring)
+    qd2 = qd * qd
+    fx, fy, fz = (ax * qd2 - sx * jd) / Li, (ay * qd2 - sy * jd) / Li, (-ls * qd2 - sz * jd) / Li
+    fu, ft = fx * ux + fy * uy, fx * tx + fy * ty
+    lxdd = cq * fu - sq * fz - 2.0 * qd * lzd + qd2 * lx - jd * lz
+    lydd = ft
+    lzdd = sq * fu + cq * fz + 2.0 * qd * lxd + qd2 * lz + jd * lx
+    out[SWING_A0] = (lz * lxdd - lx * lzdd) / den - swing_d * 2.0 * (lx * lxd + lz * lzd) / den
+    out[TILT_A0] = (lydd + ly * tilt_d * tilt_d) / cos_tilt
+    return OK
+
+
+@njit(cache=True)
+def point(table, x0, x1, x2, v0, v1, v2, level, out):
+    """All four legs at one plate state into ``out`` (4, OUT_COLUMNS): (status, first failing leg)."""
+    for i in range(4):
+        status = leg(table, i, x0, x1, x2, v0, v1, v2, level, out[i])
+        if status != OK:
+            return status, i
+    return OK, -1
+
+
+@njit(cache=True)
+def batch(table, x, v, level, out):
+    """:func:`point` at N plate states x, v (N, 3) into ``out`` (N, 4, OUT_COLUMNS) (v unread below
+    level VELOCITY and may then be x): (status, first failing sample, its failing leg)."""
+    for n in range(x.shape[0]):
+        status, i = point(table, x[n, 0], x[n, 1], x[n, 2], v[n, 0], v[n, 1], v[n, 2], level, out[n])
+        if status != OK:
+            return status, n, i
+    return OK, -1, -1
+
+
+@njit(cache=True)
+def arm(table, i, q):
+    """B_i − A_i [m] of leg i at joint angle q [rad]: li·(cos q·u_i − sin q·ẑ)."""
+    lc = table[i, ARM] * math.cos(q)
+    return lc * table[i, UX], lc * table[i, UY], -table[i, ARM] * math.sin(q)
+
+
+@njit(cache=True)
+def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, limit, residual):
+    """Least-squares plate position from four joint readings (Gauss–Newton, lower branch).
+
+    The spheres |x − D_i| = Li, D_i = B_i − rtp·u_i, need not meet (inconsistent
+    encoders): this minimises Σ r_i², r_i = |x − D_i| − Li, starting from
+    (g0, g1, g2) if ``has_guess`` else from below the centres, and stops after a
+    step shorter than ``tol`` [m] in every coordinate or ``max_iterations``.
+    The normal equations are solved by their adjugate; their
+    det/(trace/3)³ ≤ ``limit`` means the forearms do not fix the plate.
+
+    Returns (status OK or PARALLEL, x0, x1, x2, iterations); ``residual`` (4,)
+    receives r_i at the result.
+    """
+    cen = np.empty((4, 4))
+    for i in range(4):
+        qi = q0 if i == 0 else (q1 if i == 1 else (q2 if i == 2 else q3))
+        bx, by, bz = arm(table, i, qi)
+        cen[i, 0] = bx - table[i, OX]
+        cen[i, 1] = by - table[i, OY]
+        cen[i, 2] = bz - table[i, OZ]
+        cen[i, 3] = table[i, FOREARM]
+    if has_guess:
+        x0, x1, x2 = g0, g1, g2
+    else:  # below the centres, at the mean forearm length
+        mx = (cen[0, 0] + cen[1, 0] + cen[2, 0] + cen[3, 0]) / 4.0
+        my = (cen[0, 1] + cen[1, 1] + cen[2, 1] + cen[3, 1]) / 4.0
+        rho2 = 0.0
+        l2 = 0.0
+        for i in range(4):
+            rho2 += (cen[i, 0] - mx) ** 2 + (cen[i, 1] - my) ** 2
+            l2 += cen[i, 3] ** 2
+        rho2 /= 4.0
+        l2 /= 4.0
+        x0, x1 = mx, my
+        x2 = (cen[0, 2] + cen[1, 2] + cen[2, 2] + cen[3, 2]) / 4.0 - math.sqrt(max(l2 - rho2, 0.25 * l2))
+    iterations = 0
+    status = OK
+    for _ in range(max_iterations):
+        iterations += 1
+        a = b = c = d = e = f = g0 = g1 = g2 = 0.0
+        for i in range(4):
+            jx, jy, jz = x0 - cen[i, 0], x1 - cen[i, 1], x2 - cen[i, 2]
+            dist = math.sqrt(jx * jx + jy * jy + jz * jz)
+            r = dist - cen[i, 3]
+            jx, jy, jz = jx / dist, jy / dist, jz / dist
+            a += jx * jx
+            b += jx * jy
+            c += jx * jz
+            d += jy * jy
+            e += jy * jz
+            f += jz * jz
+            g0 += jx * r
+            g1 += jy * r
+            g2 += jz * r
+        A11 = d * f - e * e
+        A12 = c * e - b * f
+        A13 = b * e - c * d
+        det = a * A11 + b * A12 + c * A13
+        scale = (a + d + f) / 3.0
+        if not det > limit * scale**3:
+            status = PARALLEL
+            break
+        rdet = 1.0 / det
+        i0, i1, i2 = A11 * rdet, A12 * rdet, A13 * rdet
+        i3, i4, i5 = (a * f - c * c) * rdet, (b * c - a * e) * rdet, (a * d - b * b) * rdet
+        s0 = i0 * g0 + i1 * g1 + i2 * g2
+        s1 = i1 * g0 + i3 * g1 + i4 * g2
+        s2 = i2 * g0 + i4 * g1 + i5 * g2
+        x0, x1, x2 = x0 - s0, x1 - s1, x2 - s2
+        if abs(s0) < tol and abs(s1) < tol and abs(s2) < tol:
+            break
+    for i in range(4):
+        jx, jy, jz = x0 - cen[i, 0], x1 - cen[i, 1], x2 - cen[i, 2]
+        residual[i] = math.sqrt(jx * jx + jy * jy + jz * jz) - cen[i, 3]
+    if status == OK and not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
+        status = PARALLEL
+    return status, x0, x1, x2, iterations
+
+
+# ---------------------------------------------------------------- Python side
+class Legs:
+    """The four legs of one robot: its constant table, batched evaluation, and typed errors.
+
+    Args:
+        params: the robot (its per-leg geometric errors, if any, included).
+    """
+
+    __slots__ = ("params", "table")
+
+    def __init__(self, params: R4Params):
+        self.params = params
+        self.table = leg_table(params)
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray | None = None, level: int = TREE) -> np.ndarray:
+        """Every leg at plate states x (and velocities v), (..., 3) float arrays already validated:
+        (..., 4, OUT_COLUMNS). Raises the typed error of the first failing state."""
+        flat = np.ascontiguousarray(x, dtype=float).reshape(-1, 3)
+        vel = flat if v is None else np.ascontiguousarray(np.broadcast_to(v, x.shape), dtype=float).reshape(-1, 3)
+        out = np.empty((flat.shape[0], N_LEGS, OUT_COLUMNS))
+        status, sample, i = batch(self.table, flat, vel, level, out)
+        if status != OK:
+            where = f" (sample {tuple(int(k) for k in np.unravel_index(sample, x.shape[:-1]))})" if x.ndim > 1 else ""
+            self.raise_for(status, flat[sample], i, where)
+        return out.reshape(x.shape[:-1] + (N_LEGS, OUT_COLUMNS))
+
+    def raise_for(self, status: int, x, leg_index: int, where: str = ""):
+        """Raise the typed error of a status returned by a kernel at plate position x [m].
+
+        ``leg_index`` is the leg that failed (for UNREACHABLE the leg that misses
+        by the most is named instead); ``where`` is said after the position
+        (e.g. " (sample (3,))").
+        """
+        x = np.asarray(x, dtype=float)[:3]
+        xs = "(" + ", ".join(f"{v:.4g}" for v in x) + ")"
+        g = leg_geometry(self.params)
+        p = x + g.plate_offsets - g.shoulders
+        a, b, c = np.einsum("ij,ij->i", p, g.u), np.einsum("ij,ij->i", p, g.t), p[:, 2]
+        li, Li = g.arm_lengths, g.forearm_lengths
+        if status == UNREACHABLE:
+            radial = np.hypot(a, c)
+            d_min, d_max = np.hypot(b, radial - li), np.hypot(b, radial + li)  # nearest, farthest elbow
+            miss = np.maximum(d_min - Li, Li - d_max)
+            k = int(np.argmax(miss))
+            if d_min[k] > Li[k]:
+                short = float(d_min[k] - Li[k])
+                msg = (f"leg {k} cannot reach x = {xs} m{where}: the attachment point is {d_min[k]:.4f} m from the "
+                       f"nearest elbow position, {short * 1e3:.2f} mm more than the forearm length {Li[k]:.4f} m")
+            else:
+                short = float(d_max[k] - Li[k])
+                msg = (f"leg {k} cannot reach x = {xs} m{where}: the attachment point is at most {d_max[k]:.4f} m "
+                       f"from the elbow circle, {-short * 1e3:.2f} mm less than the forearm length {Li[k]:.4f} m "
+                       "(too close to the base)")
+            raise UnreachableError(msg, leg=k, shortfall=short)
+        if status == MIRRORED:
+            height = _forearm_height(self.table, leg_index, x)
+            raise UnreachableError(
+                f"leg {leg_index} cannot reach x = {xs} m{where} in r4pin's assembly: the plate would hang "
+                f"{height * 1e3:.2f} mm above that leg's elbow (the mirrored assembly, plate above the elbows, "
+                "is outside the workspace r4pin models)", leg=leg_index, shortfall=height)
+        if status == SERIAL:
+            m = _serial_measure(self.table, leg_index, x)
+            raise SingularityError(
+                f"leg {leg_index} is serially singular at x = {xs} m{where} (arm and forearm aligned): sin of the "
+                f"transmission angle {m:.2e} < {SERIAL_SINGULARITY_TOLERANCE:.0e}", kind="serial", measure=m)
+        if status == PARALLEL:
+            raise_parallel(0.0, f" at x = {xs} m{where}")
+        raise SingularityError(f"the legs cannot be evaluated at x = {xs} m{where} (status {status})",
+                               kind="parallel", measure=0.0)
+
+
+def raise_parallel(measure: float, where: str = ""):
+    """Raise the parallel-singularity error: JmᵀJm (or a normal matrix) failed the inverse test."""
+    raise SingularityError(
+        f"inverse Jacobian lost rank (parallel singularity){where}: det(JmᵀJm)/(trace/3)³ = {measure:.2e} "
+        f"< {INVERSE_LIMIT:.0e}", kind="parallel", measure=float(measure))
+
+
+def _forearm_height(table, i, x) -> float:
+    """d_i·ẑ [m] at x (positive when the plate hangs above elbow i)."""
+    return float(x[2] + table[i, OZ] + table[i, ARM] * math.sin(_ik_angle(table, i, x)))
+
+
+def _ik_angle(table, i, x) -> float:
+    """The elbow-out root q of leg i at x, without the branch check (for messages)."""
+    g = table[i]
+    px, py, pz = x[0] + g[OX], x[1] + g[OY], x[2] + g[OZ]
+    a, b = px * g[UX] + py * g[UY], px * g[TX] + py * g[TY]
+    k = (a * a + pz * pz + b * b + g[ARM2] - g[FOREARM2]) / g[TWO_ARM]
+    return -math.atan2(pz, a) - math.acos(max(-1.0, min(1.0, k / math.hypot(a, pz))))
+
+
+def _serial_measure(table, i, x) -> float:
+    """|d_i·s_i|/(li·Li) at x: the sine of leg i's transmission angle."""
+    g = table[i]
+    q = _ik_angle(table, i, x)
+    ax, ay, az = arm(table, i, q)
+    d = np.array([x[0] + g[OX] - ax, x[1] + g[OY] - ay, x[2] + g[OZ] - az])
+    s = g[ARM] * np.array([-math.sin(q) * g[UX], -math.sin(q) * g[UY], -math.cos(q)])
+    return float(abs(d @ s) / (g[ARM] * g[FOREARM]))

@@ -1,0 +1,119 @@
+"""What a plant and a task-space model are: the interfaces ``simulate`` and ``ComputedTorque`` use.
+
+A **plant** (:class:`Plant`) is anything with the robot it simulates
+(``params``, an :class:`r4pin.R4Params`) and its forward dynamics
+``forward_dynamics(x, xdot, tau) -> ẍ`` on (3,), (3,), (4,) arrays. That is
+all :func:`r4pin.simulate` needs: it integrates the plate state (x, ẋ) by
+RK4 (:mod:`r4pin.integrators`) around it, in Python.
+
+A plant **may** also provide ``fast_stepper(h, substeps)``: a function
+``(x, v, τ) -> (x, v)`` on float tuples that advances the state by
+``substeps`` RK4 steps of h [s] with τ held, compiled or fused — or None
+when it cannot. The built-in models (:class:`r4pin.SimplifiedModel`,
+:class:`r4pin.ClosedLoopModel`, :class:`r4pin.ParallelogramModel`) provide
+one, and keep providing it in a subclass unless the subclass overrides one
+of their *physics* methods (listed in each class's ``PHYSICS``); then they
+say so once (a :class:`SlowPathWarning`) and the simulation takes the
+subclass's ``forward_dynamics``.
+
+A **task-space model** (:class:`TaskSpaceModel`) has ``params`` and
+``task_space_terms(x, xdot)`` (M, c, g and Jm of M·ẍ + c + g = Jmᵀ·τ); it
+may provide ``fast_terms()``: a function ``(x, v) -> (M as 6 numbers,
+c + g as 3)`` on float tuples, or None, with the same rule.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from . import integrators
+from .params import R4Params
+
+__all__ = ["Plant", "TaskSpaceModel", "Stepper", "SlowPathWarning", "BuiltinModel", "stepper_for"]
+
+Vec3 = tuple[float, float, float]
+#: (x, v, τ) ↦ (x, v): ``substeps`` RK4 steps of the plate state under a held torque.
+Stepper = Callable[[Sequence[float], Sequence[float], Sequence[float]], tuple[Vec3, Vec3]]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What :func:`r4pin.simulate` needs of a plant (see the module docstring)."""
+
+    params: R4Params
+
+    def forward_dynamics(self, x, xdot, tau) -> np.ndarray:
+        """Plate acceleration ẍ [m/s²] (3,) at the state (x, ẋ) under motor torques τ [N·m] (4,)."""
+        ...
+
+
+@runtime_checkable
+class TaskSpaceModel(Protocol):
+    """What :class:`r4pin.ComputedTorque` needs of its model (see the module docstring)."""
+
+    params: R4Params
+
+    def task_space_terms(self, x, xdot):
+        """M (3, 3) [kg], c (3,) and g (3,) [N] and Jm (4, 3) of M·ẍ + c + g = Jmᵀ·τ at (x, ẋ)."""
+        ...
+
+
+class SlowPathWarning(UserWarning):
+    """A built-in model's subclass overrides its physics: its fast path is off (slower, still correct)."""
+
+
+class BuiltinModel:
+    """Mixin of r4pin's models: their fast paths, kept unless a subclass overrides the physics.
+
+    A class that sets ``PHYSICS`` (the names of its methods that define the
+    dynamics) is the reference its subclasses are compared with.
+    """
+
+    PHYSICS: tuple[str, ...] = ()
+    _warned: set = set()
+
+    def physics_overrides(self) -> list[str]:
+        """Names of the physics methods this object's class overrides (empty for a built-in model)."""
+        reference = next(c for c in type(self).__mro__ if "PHYSICS" in c.__dict__)
+        return [name for name in reference.PHYSICS if getattr(type(self), name) is not getattr(reference, name)]
+
+    def _fast_path_allowed(self) -> bool:
+        """True unless the physics are overridden; then warns once per class and returns False."""
+        overrides = self.physics_overrides()
+        if not overrides:
+            return True
+        cls = type(self)
+        if cls not in BuiltinModel._warned:
+            BuiltinModel._warned.add(cls)
+            warnings.warn(f"{cls.__name__} overrides {', '.join(overrides)}: r4pin uses its Python methods, "
+                          "not the built-in fast path (same physics if they agree, slower)", SlowPathWarning,
+                          stacklevel=3)
+        return False
+
+
+def stepper_for(plant, h: float, substeps: int) -> Stepper:
+    """The plant's own fast stepper if it provides one, else RK4 in Python around its forward_dynamics."""
+    make = getattr(plant, "fast_stepper", None)
+    step = make(h, substeps) if callable(make) else None
+    if step is not None:
+        return step
+    fd = plant.forward_dynamics
+
+    def f(y):
+        return np.concatenate([y[3:], np.asarray(fd(y[:3], y[3:], tau_held[0]), dtype=float)])
+
+    tau_held = [None]
+
+    def advance(x, v, tau):
+        tau_held[0] = np.array(tau, dtype=float)
+        y = np.array([*x, *v], dtype=float)
+        for _ in range(substeps):
+            y = integrators.rk4_step(f, y, h)
+        values = y.tolist()
+        return tuple(values[:3]), tuple(values[3:])
+
+    return advance
