@@ -96,10 +96,12 @@ TABLE_COLUMNS = 16
 
 # ---------------------------------------------------------------- what leg() writes, one row a leg
 # q, the row of Jm, q̇, J̇m·ẋ, swing and tilt angles, their rates, their accelerations at ẍ = 0,
-# and their rows of the velocity basis (∂θ/∂x)
+# and their rows of the velocity basis (∂θ/∂x); then two diagnostics, written before the checks that use
+# them: the forearm's z component d·ẑ [m] (MIRRORED when ≥ 0) and |d·s|/(li·Li) (SERIAL when small)
 Q, JX, JY, JZ, QD, JD, SWING, TILT, SWING_D, TILT_D, SWING_A0, TILT_A0 = range(12)
 SWING_S, TILT_S = 12, 15  # three numbers each
-OUT_COLUMNS = 18
+HEIGHT, TRANSMISSION = 18, 19
+OUT_COLUMNS = 20
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -192,6 +194,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     sq = -(sin_phi * cos_psi + cos_phi * sin_psi)
     lc, ls = li * cq, li * sq
     dz = pz + ls  # forearm d = C − B: its z component
+    out[HEIGHT] = dz
     if not dz < 0.0:
         return MIRRORED
     q = -math.atan2(pz, a) - math.acos(cos_psi)
@@ -202,6 +205,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     dx, dy = px - ax, py - ay
     sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
     ds = dx * sx + dy * sy + dz * sz
+    out[TRANSMISSION] = abs(ds) / (li * Li)
     if abs(ds) < table[i, SERIAL_LIMIT]:
         return SERIAL
     jx, jy, jz = dx / ds, dy / ds, dz / ds
@@ -406,14 +410,17 @@ class Legs:
                        f"from the elbow circle, {-short * 1e3:.2f} mm less than the forearm length {Li[k]:.4f} m "
                        "(too close to the base)")
             raise UnreachableError(msg, leg=k, shortfall=short)
+        row = np.zeros(OUT_COLUMNS)
+        if status in (MIRRORED, SERIAL):  # the diagnostics the kernel wrote before refusing
+            leg(self.table, leg_index, x[0], x[1], x[2], 0.0, 0.0, 0.0, JACOBIAN, row)
         if status == MIRRORED:
-            height = _forearm_height(self.table, leg_index, x)
+            height = float(row[HEIGHT])
             raise UnreachableError(
-                f"leg {leg_index} cannot reach x = {xs} m{where} in r4pin's assembly: the plate would hang "
+                f"leg {leg_index} cannot reach x = {xs} m{where} in r4pin's assembly: its plate attachment would be "
                 f"{height * 1e3:.2f} mm above that leg's elbow (the mirrored assembly, plate above the elbows, "
                 "is outside the workspace r4pin models)", leg=leg_index, shortfall=height)
         if status == SERIAL:
-            m = _serial_measure(self.table, leg_index, x)
+            m = float(row[TRANSMISSION])
             raise SingularityError(
                 f"leg {leg_index} is serially singular at x = {xs} m{where} (arm and forearm aligned): sin of the "
                 f"transmission angle {m:.2e} < {SERIAL_SINGULARITY_TOLERANCE:.0e}", kind="serial", measure=m)
@@ -428,27 +435,3 @@ def raise_parallel(measure: float, where: str = ""):
     raise SingularityError(
         f"inverse Jacobian lost rank (parallel singularity){where}: det(JmᵀJm)/(trace/3)³ = {measure:.2e} "
         f"< {INVERSE_LIMIT:.0e}", kind="parallel", measure=float(measure))
-
-
-def _forearm_height(table, i, x) -> float:
-    """d_i·ẑ [m] at x (positive when the plate hangs above elbow i)."""
-    return float(x[2] + table[i, OZ] + table[i, ARM] * math.sin(_ik_angle(table, i, x)))
-
-
-def _ik_angle(table, i, x) -> float:
-    """The elbow-out root q of leg i at x, without the branch check (for messages)."""
-    g = table[i]
-    px, py, pz = x[0] + g[OX], x[1] + g[OY], x[2] + g[OZ]
-    a, b = px * g[UX] + py * g[UY], px * g[TX] + py * g[TY]
-    k = (a * a + pz * pz + b * b + g[ARM2] - g[FOREARM2]) / g[TWO_ARM]
-    return -math.atan2(pz, a) - math.acos(max(-1.0, min(1.0, k / math.hypot(a, pz))))
-
-
-def _serial_measure(table, i, x) -> float:
-    """|d_i·s_i|/(li·Li) at x: the sine of leg i's transmission angle."""
-    g = table[i]
-    q = _ik_angle(table, i, x)
-    ax, ay, az = arm(table, i, q)
-    d = np.array([x[0] + g[OX] - ax, x[1] + g[OY] - ay, x[2] + g[OZ] - az])
-    s = g[ARM] * np.array([-math.sin(q) * g[UX], -math.sin(q) * g[UY], -math.cos(q)])
-    return float(abs(d @ s) / (g[ARM] * g[FOREARM]))
