@@ -57,7 +57,6 @@ from .loop_model import (
     read_urdf,
 )
 from .params import N_LEGS, R4Params
-from .plant import stepper_for
 from .simplified import TaskSpaceTerms
 from .tree import TreeAssembly, TreeState, assemble_tree
 
@@ -325,32 +324,7 @@ class ClosedLoopModel(LoopClosedTree):
             tau = tau + self.friction.torque(terms.jm @ xdot)
         return tau
 
-    # ------------------------------------------------------------------ energy
-    def kinetic_energy(self, x, xdot) -> float:
-        """Kinetic energy of the assembled tree [J] (Pinocchio, rotor armature included)."""
-        t = self.assemble(x, xdot)
-        return self._energies(t.q, t.v)[0]
-
-    def potential_energy(self, x) -> float:
-        """Gravitational potential energy [J] (zero reference at the base frame's z = 0)."""
-        t = self.assemble(x)
-        return self._energies(t.q, t.v)[1]
-
-    # ------------------------------------------------------------------ stepping
-    def step(self, x, xdot, tau, dt: float):
-        """One RK4 step of the plate state under a held torque τ; returns (x, ẋ).
-
-        Integration happens in the independent coordinates (x, ẋ); the tree is
-        rebuilt from them at every evaluation, so the loops stay closed.
-        """
-        x, xdot, tau = plate_state(x, xdot, tau)
-        if x.ndim != 1:
-            raise InvalidInputError("step takes a single state")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a positive number of seconds, got {dt!r}")
-        xn, vn = stepper_for(self, float(dt), 1)(x.tolist(), xdot.tolist(), tau.tolist())
-        return np.array(xn), np.array(vn)
-
+    # ------------------------------------------------------------------ stepping (step: LoopClosedTree)
     def fast_stepper(self, h: float, substeps: int):
         """``substeps`` RK4 steps of h [s] (r4pin.plant): each stage one compiled call (the stage's
         state, the tree assembled there) and one ``constraintDynamics``; None in a subclass that

@@ -117,7 +117,7 @@ def pseudo_inverse(jm) -> np.ndarray:
     jm = _as_jacobian(jm)
     flat = jm.reshape(-1, N_LEGS, 3)
     out = np.empty((flat.shape[0], 3, N_LEGS))
-    bad, measure = _pseudo_inverses(flat, INVERSE_LIMIT, out)
+    bad, measure = _per_jacobian(flat, INVERSE_LIMIT, PSEUDO_INVERSE, out)
     if bad >= 0:
         raise_parallel(measure)
     return out.reshape(jm.shape[:-2] + (3, N_LEGS))
@@ -136,7 +136,7 @@ def null_space(jm) -> np.ndarray:
     jm = _as_jacobian(jm)
     flat = jm.reshape(-1, N_LEGS, 3)
     out = np.empty((flat.shape[0], N_LEGS))
-    bad, measure = _null_vectors(flat, INVERSE_LIMIT, out)
+    bad, measure = _per_jacobian(flat, INVERSE_LIMIT, NULL_VECTOR, out.reshape(-1, 1, N_LEGS))
     if bad >= 0:
         raise_parallel(measure)
     return out.reshape(jm.shape[:-2] + (N_LEGS,))
@@ -239,40 +239,30 @@ def _check_parallel(jm: np.ndarray) -> None:
         raise_parallel(measure)
 
 
-@njit(cache=True)
-def _parallel_measures(jm, limit):
-    """(first index whose JmᵀJm fails the inverse test or −1, its measure)."""
-    for n in range(jm.shape[0]):
-        a, b, c, d, e, f = _sym3.normal_matrix(jm[n])
-        ok, _, measure = _sym3.inv_sym3(a, b, c, d, e, f, limit)
-        if not ok:
-            return n, measure
-    return -1, 1.0
+CHECK, PSEUDO_INVERSE, NULL_VECTOR = 0, 1, 2
 
 
 @njit(cache=True)
-def _pseudo_inverses(jm, limit, out):
-    """out[n] = (JmᵀJm)⁻¹·Jmᵀ; (first singular index or −1, its measure)."""
+def _per_jacobian(jm, limit, what, out):
+    """For each Jm (N, 4, 3): check that JmᵀJm passes the inverse test and, by ``what``, write
+    H = (JmᵀJm)⁻¹·Jmᵀ (out (N, 3, 4)) or the unit null vector of Jmᵀ (out (N, 1, 4)).
+    Returns (first failing index or −1, its det/(trace/3)³)."""
     for n in range(jm.shape[0]):
         a, b, c, d, e, f = _sym3.normal_matrix(jm[n])
         ok, m, measure = _sym3.inv_sym3(a, b, c, d, e, f, limit)
         if not ok:
             return n, measure
-        for i in range(4):
-            out[n, 0, i], out[n, 1, i], out[n, 2, i] = _sym3.sym_mul(m, jm[n, i, 0], jm[n, i, 1], jm[n, i, 2])
+        if what == PSEUDO_INVERSE:
+            for i in range(4):
+                out[n, 0, i], out[n, 1, i], out[n, 2, i] = _sym3.sym_mul(m, jm[n, i, 0], jm[n, i, 1], jm[n, i, 2])
+        elif what == NULL_VECTOR:
+            out[n, 0, 0], out[n, 0, 1], out[n, 0, 2], out[n, 0, 3] = _sym3.null_vector(jm[n])
     return -1, 1.0
 
 
-@njit(cache=True)
-def _null_vectors(jm, limit, out):
-    """out[n] = the unit null vector of Jmᵀ; (first rank-deficient index or −1, its measure)."""
-    for n in range(jm.shape[0]):
-        a, b, c, d, e, f = _sym3.normal_matrix(jm[n])
-        ok, _, measure = _sym3.inv_sym3(a, b, c, d, e, f, limit)
-        if not ok:
-            return n, measure
-        out[n, 0], out[n, 1], out[n, 2], out[n, 3] = _sym3.null_vector(jm[n])
-    return -1, 1.0
+def _parallel_measures(jm, limit):
+    """(first index whose JmᵀJm fails the inverse test or −1, its measure) for Jm (N, 4, 3)."""
+    return _per_jacobian(jm, limit, CHECK, np.empty((0, 3, N_LEGS)))
 
 
 @njit(cache=True)

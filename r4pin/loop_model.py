@@ -11,6 +11,7 @@ coordinates and dynamics.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ from ._validate import as_points, same_batch
 from .description import Closure
 from .errors import InvalidInputError, ModelFileError
 from .params import N_LEGS, R4Params
-from .plant import BuiltinModel
+from .plant import BuiltinModel, stepper_for
 
 __all__ = ["LoopClosedTree", "point_closures", "closure_jacobian", "closure_drift", "read_urdf", "build_model",
            "plate_state", "batch_forward_dynamics"]
@@ -92,6 +93,32 @@ class LoopClosedTree(BuiltinModel):
         """(kinetic, potential) energy [J] of a tree state (rotor armature included; potential zero at z = 0)."""
         return (float(pin.computeKineticEnergy(self.model, self.data, q_tree, v_tree)),
                 float(pin.computePotentialEnergy(self.model, self.data, q_tree)))
+
+    def kinetic_energy(self, x, xdot) -> float:
+        """Kinetic energy [J] of the tree assembled at the plate state (x, ẋ) (rotor armature included)."""
+        tree = self.assemble(x, xdot)
+        return self._energies(tree.q, tree.v)[0]
+
+    def potential_energy(self, x) -> float:
+        """Gravitational potential energy [J] of the tree assembled at x (zero reference at the base frame's z = 0)."""
+        tree = self.assemble(x)
+        return self._energies(tree.q, tree.v)[1]
+
+    def step(self, x, xdot, tau, dt: float):
+        """One RK4 step of the plate state (x, ẋ) under a held torque τ; returns (x, ẋ).
+
+        Integration happens in the independent coordinates (x, ẋ); the tree is
+        rebuilt from them at every evaluation, so the loops stay closed. A
+        subclass that overrides the physics is stepped through its
+        ``forward_dynamics`` (r4pin.plant).
+        """
+        x, xdot, tau = plate_state(x, xdot, tau)
+        if x.ndim != 1:
+            raise InvalidInputError("step takes a single state")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        xn, vn = stepper_for(self, float(dt), 1)(x.tolist(), xdot.tolist(), tau.tolist())
+        return np.array(xn), np.array(vn)
 
 
 def build_model(text: str, source: str, check) -> pin.Model:

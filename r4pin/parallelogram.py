@@ -78,7 +78,7 @@ from .description_parallelogram import PLATE_JOINT, SIDES, parallelogram_closure
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
 from .loop_model import LoopClosedTree, batch_forward_dynamics, plate_state, read_urdf
 from .params import N_LEGS, R4Params
-from .plant import stepper_for
+from .plant import python_stepper
 from .tree import TREE_SIZE, TreeAssembly, r4pin_index
 
 __all__ = [
@@ -458,54 +458,19 @@ class ParallelogramModel(LoopClosedTree):
         return ParallelogramSolution(xddot, pin.log3(rot), rot, rot @ vp[3:], omega_dot, tree, a, forces,
                                      float(residual), iterations)
 
-    # ------------------------------------------------------------------ energy
-    def kinetic_energy(self, x, xdot) -> float:
-        """Kinetic energy [J] of the assembled tree, unrotated plate (rotor armature included)."""
-        tree = self.assemble(x, xdot)
-        return self._energies(tree.q, tree.v)[0]
-
-    def potential_energy(self, x) -> float:
-        """Gravitational potential energy [J] (zero at the base frame's z = 0), unrotated plate."""
-        tree = self.assemble(x)
-        return self._energies(tree.q, tree.v)[1]
-
+    # ------------------------------------------------------------------ energy (kinetic, potential: LoopClosedTree)
     def energy_6d(self, state: PlateState) -> tuple[float, float]:
         """(kinetic, potential) energy [J] of the tree rebuilt from a 6-D plate state."""
         tree = self.assemble_pose(state)
         return self._energies(tree.q, tree.v)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, x, xdot, tau, dt: float):
-        """One RK4 step of the unrotated plate's (x, ẋ) under a held τ; returns (x, ẋ)."""
-        x, xdot, tau = plate_state(x, xdot, tau)
-        if x.ndim != 1:
-            raise InvalidInputError("step takes a single state")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a finite number > 0 [s], got {dt!r}")
-        xn, vn = stepper_for(self, float(dt), 1)(x.tolist(), xdot.tolist(), tau.tolist())
-        return np.array(xn), np.array(vn)
-
     def fast_stepper(self, h: float, substeps: int):
         """RK4 around the closed-form tree and one proximal constraint-dynamics solve per stage,
         the plate taken unrotated (r4pin.plant); None in a subclass that overrides the physics."""
         if not self._fast_path_allowed():
             return None
-        xddot = self._xddot
-
-        def f(y):
-            return np.concatenate([y[3:], xddot(y[:3], y[3:], tau_held[0])])
-
-        tau_held = [None]
-
-        def advance(x, v, tau):
-            tau_held[0] = np.asarray(tau, dtype=float)
-            y = np.array([*x, *v])
-            for _ in range(substeps):
-                y = integrators.rk4_step(f, y, h)
-            values = y.tolist()
-            return tuple(values[:3]), tuple(values[3:])
-
-        return advance
+        return python_stepper(self._xddot, h, substeps)
 
     def step_6d(self, state: PlateState, tau, dt: float) -> PlateState:
         """One classical RK4 step of the plate's 12-D state (p, φ, ṗ, ω) under a held τ.

@@ -33,7 +33,7 @@ import numpy as np
 from . import integrators
 from .params import R4Params
 
-__all__ = ["Plant", "TaskSpaceModel", "Stepper", "SlowPathWarning", "BuiltinModel", "stepper_for"]
+__all__ = ["Plant", "TaskSpaceModel", "Stepper", "SlowPathWarning", "BuiltinModel", "stepper_for", "python_stepper"]
 
 Vec3 = tuple[float, float, float]
 #: (x, v, τ) ↦ (x, v): ``substeps`` RK4 steps of the plate state under a held torque.
@@ -99,14 +99,16 @@ def stepper_for(plant, h: float, substeps: int) -> Stepper:
     """The plant's own fast stepper if it provides one, else RK4 in Python around its forward_dynamics."""
     make = getattr(plant, "fast_stepper", None)
     step = make(h, substeps) if callable(make) else None
-    if step is not None:
-        return step
-    fd = plant.forward_dynamics
+    return step if step is not None else python_stepper(plant.forward_dynamics, h, substeps)
+
+
+def python_stepper(acceleration, h: float, substeps: int) -> Stepper:
+    """A :data:`Stepper` doing RK4 (r4pin.integrators) in Python around ``acceleration(x, ẋ, τ) -> ẍ``
+    ((3,), (3,), (4,) arrays in, (3,) out)."""
+    tau_held = [None]
 
     def f(y):
-        return np.concatenate([y[3:], np.asarray(fd(y[:3], y[3:], tau_held[0]), dtype=float)])
-
-    tau_held = [None]
+        return np.concatenate([y[3:], np.asarray(acceleration(y[:3], y[3:], tau_held[0]), dtype=float)])
 
     def advance(x, v, tau):
         tau_held[0] = np.array(tau, dtype=float)
