@@ -72,8 +72,9 @@ def model_parameters(model: pin.Model) -> np.ndarray:
         raise InvalidInputError(f"model.gravity must be purely linear, got angular part {model.gravity.angular}")
     p = np.empty(N_PARAMETERS)
     k = 0
+    placements, inertias = model.jointPlacements, model.inertias
     for j in range(1, model.njoints):
-        placement, inertia = model.jointPlacements[j], model.inertias[j]
+        placement, inertia = placements[j], inertias[j]
         rot = inertia.inertia
         p[k:k + 9] = placement.rotation.ravel()
         p[k + 9:k + 12] = placement.translation
