@@ -1,4 +1,4 @@
-"""``r4pin bench``: wall time of the 10 kHz hot path, per sample (issue 7).
+"""``r4pin bench``: wall time of the 10 kHz hot path, per sample.
 
 What it measures, in one process, on one core:
 
@@ -9,13 +9,16 @@ What it measures, in one process, on one core:
   the FK warm start sees realistic motion): DualSpace, CartesianPID, and
   ComputedTorque on the simplified model and on the closed-loop model;
 - **one plant step**: RK4 over Ts = 0.1 ms with the torque held, through the
-  float path :func:`r4pin.simulate` uses, on the simplified and the
-  closed-loop plant (and MuJoCo's ``mj_step``, RK4, on the exported MJCF);
+  plant's fast stepper, on the simplified and the closed-loop plant (on the
+  generated terms, and on Pinocchio's ``constraintDynamics``) and MuJoCo's
+  ``mj_step`` (RK4, on the exported MJCF);
 - **the whole 10 kHz loop** (controller + plant + bookkeeping), from
   :func:`r4pin.simulate` on :data:`BENCH_SPIRAL` for :data:`BENCH_DURATION`
-  divided by its sample count; the same loop with MuJoCo as the plant (same
-  Python DualSpace, joint readings from ``qpos``, torques into ``ctrl``,
-  ``mj_step`` with RK4 at 0.1 ms), if MuJoCo is importable;
+  divided by its sample count: built-in controller and plant run as one
+  compiled call (r4pin.sampled_loop); a controller of one's own runs the
+  Python loop (a line for each); the same loop with MuJoCo as the plant (the
+  same DualSpace called from Python, joint readings from ``qpos``, torques
+  into ``ctrl``, ``mj_step`` with RK4 at 0.1 ms), if MuJoCo is importable;
 - ratios to the MuJoCo loop, and the real-time factor of the paper's 20 s
   spiral (200 001 samples) on each plant: **measured** (one whole
   :func:`r4pin.simulate` run each, setup and result included; about 25 s),
@@ -54,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control import CartesianPID, ComputedTorque, DualSpace
+from .control import CartesianPID, ComputedTorque, Controller, DualSpace
 from .params import N_LEGS, PAPER_ITOT, R4Params
 from .plant import stepper_for
 from .simplified import SimplifiedModel
@@ -73,9 +76,9 @@ FULL_SPIRAL_SAMPLES = 200_001
 #: Target: a controller alone, per sample [s].
 CONTROLLER_TARGET = 10e-6
 #: Target: closed-loop plant + controller loop over the MuJoCo loop.
-LOOP_RATIO_TARGET = 1.0
+LOOP_RATIO_TARGET = 0.2
 #: Targets: real-time factor of the 20 s spiral on each plant.
-RTF_TARGETS = {"closed-loop": 1.0, "simplified": 5.0}
+RTF_TARGETS = {"closed-loop": 15.0, "simplified": 50.0}
 
 _TS = 1e-4
 
@@ -250,6 +253,21 @@ def _loop_body(controller, plant, duration: float) -> Callable[[], int]:
     return body
 
 
+class _Own(Controller):
+    """A controller of one's own (here wrapping DualSpace): simulate runs its Python loop."""
+
+    def __init__(self, inner):
+        super().__init__(inner.params)
+        self.inner = inner
+
+    def reset(self):
+        super().reset()
+        self.inner.reset()
+
+    def compute(self, t, q_measured, reference):
+        return self.inner.compute(t, q_measured, reference)
+
+
 class _MujocoLoop:
     """The 10 kHz loop of :func:`r4pin.simulate` with MuJoCo's ``mj_step`` as the plant.
 
@@ -334,8 +352,10 @@ def measure(repeats: int = 5, quick: bool = False, params: R4Params | None = Non
                         ("ComputedTorque on ClosedLoopModel", ct_closed)):
             controllers.append(_time(name, _controller_body(c, stretch), repeats))
 
-        plants = [_time("simplified plant: RK4 step (float path)", _plant_body(simplified, stretch), repeats),
-                  _time("closed-loop plant: RK4 step (float path)", _plant_body(closed, stretch), repeats)]
+        kkt = ClosedLoopModel(params, generated=False)
+        plants = [_time("simplified plant: RK4 step (fast stepper)", _plant_body(simplified, stretch), repeats),
+                  _time("closed-loop plant: RK4 step (generated terms)", _plant_body(closed, stretch), repeats),
+                  _time("closed-loop plant: RK4 step (constraintDynamics)", _plant_body(kkt, stretch), repeats)]
 
         def public_step():
             for x, v, tau in stretch.states:
@@ -349,7 +369,11 @@ def measure(repeats: int = 5, quick: bool = False, params: R4Params | None = Non
                  _time("loop: DualSpace + closed-loop plant", _loop_body(DualSpace(params), closed, duration),
                        repeats),
                  _time("loop: ComputedTorque(closed-loop) + closed-loop plant",
-                       _loop_body(ComputedTorque(closed), closed, duration), repeats)]
+                       _loop_body(ComputedTorque(closed), closed, duration), repeats),
+                 _time("loop: own controller (Python loop) + closed-loop plant",
+                       _loop_body(_Own(DualSpace(params)), closed, duration), repeats),
+                 _time("loop: DualSpace + closed-loop plant on constraintDynamics",
+                       _loop_body(DualSpace(params), kkt, duration), repeats)]
 
         mujoco_note = None
         try:
@@ -462,14 +486,56 @@ def format_report(report: BenchReport) -> str:
     return "\n".join(out)
 
 
-def run_bench(repeats: int = 5, quick: bool = False) -> str:
+_FIRST_USE = """
+import sys, time
+t0 = time.perf_counter()
+import r4pin
+p = r4pin.R4Params()
+s = r4pin.Spiral(ramp_start=0.0, ramp_duration=0.3, duration=0.3)
+t1 = time.perf_counter()
+for make in (lambda: r4pin.DualSpace(p), lambda: r4pin.CartesianPID(p), lambda: r4pin.JointPID(p),
+             lambda: r4pin.ComputedTorque(r4pin.SimplifiedModel(p)),
+             lambda: r4pin.ComputedTorque(r4pin.ClosedLoopModel(p))):
+    for plant in (r4pin.SimplifiedModel(p), r4pin.ClosedLoopModel(p)):
+        r4pin.simulate(s, make(), plant, duration=0.001)
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
+def first_use_times(cache_dir: str | None = None) -> tuple[float, float, float, float]:
+    """Seconds of (import, first runs of every built-in controller × plant) in a fresh process with an
+    empty numba cache (everything compiled), then again with that cache filled (loaded from disk)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="r4pin-numba-") as scratch:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir or scratch)
+        env.pop("NUMBA_DISABLE_JIT", None)
+        out = []
+        for _ in range(2):
+            done = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, capture_output=True, text=True,
+                                  check=True, timeout=1800)
+            out += [float(v) for v in done.stdout.split()]
+    return tuple(out)
+
+
+def run_bench(repeats: int = 5, quick: bool = False, first_use: bool = False) -> str:
     """Run the benchmark and return its report (the text ``r4pin bench`` prints).
 
     Args:
         repeats: repetitions of each timing; the median is reported.
         quick: a short stretch (0.02 s) for a smoke test.
+        first_use: also time the compilation of the hot path on first use (a fresh process with an empty
+            numba cache, then one with the cache filled; a minute or more).
     """
-    return format_report(measure(repeats, quick))
+    text = format_report(measure(repeats, quick))
+    if first_use:
+        cold_import, cold, warm_import, warm = first_use_times()
+        text += (f"\n\nfirst use (fresh process, one short run of each built-in controller on each plant):\n"
+                 f"  empty numba cache (compiles everything): import {cold_import:.1f} s, runs {cold:.1f} s\n"
+                 f"  cache filled (loaded from disk):         import {warm_import:.1f} s, runs {warm:.1f} s")
+    return text
 
 
 if __name__ == "__main__":  # pragma: no cover

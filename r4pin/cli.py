@@ -211,7 +211,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
-    print(run_bench(repeats=args.repeats, quick=args.quick))
+    print(run_bench(repeats=args.repeats, quick=args.quick, first_use=args.first_use))
     return 0
 
 
@@ -267,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="per-sample wall times against MuJoCo, one core")
     p.add_argument("--repeats", type=_positive_int, default=5, help="repetitions, median reported (5)")
     p.add_argument("--quick", action="store_true", help="fewer iterations")
+    p.add_argument("--first-use", action="store_true",
+                   help="also time the hot path's compilation on first use (empty numba cache; a minute or more)")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("params", help="write the default parameters as an editable TOML file")

@@ -35,6 +35,7 @@ the counterpart of the simplified model's Mtot·I + Jmᵀ·Itot·Jm.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from . import _sym3, integrators, legs, tree
+from . import _sym3, integrators, legs, tree, tree_dynamics
 from ._validate import as_points
 from .description import default_closures, load_closures, tree_configuration_names, urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
@@ -57,8 +58,10 @@ from .loop_model import (
     read_urdf,
 )
 from .params import N_LEGS, R4Params
+from .plant import TREE, PlantKernel, SlowPathWarning, no_friction
 from .simplified import TaskSpaceTerms
 from .tree import TreeAssembly, TreeState, assemble_tree
+from .tree_terms import model_parameters, r4_topology_mismatch
 
 __all__ = [
     "ClosedLoopModel",
@@ -149,6 +152,14 @@ class ClosedLoopModel(LoopClosedTree):
             must follow r4pin's joint and frame naming, ``r4pin urdf``).
         closures: optional path of a closures TOML (default: the four
             ``leg{i}_forearm_tip`` ↔ ``leg{i}_plate_anchor`` pairs).
+        generated: how the fast paths (simulation, computed torque) evaluate
+            the dynamics: None (default) with the generated code of
+            r4pin.tree_terms when the parsed model has the R4 topology it was
+            generated for, else with ``constraintDynamics`` (said once, as a
+            :class:`r4pin.SlowPathWarning`); True requires the generated code
+            (ModelFileError if the topology differs); False always uses
+            ``constraintDynamics``. ``forward_dynamics`` is always
+            ``constraintDynamics`` (the reference).
     """
 
     PHYSICS = ("forward_dynamics", "task_space_terms", "inverse_dynamics", "mass_matrix")
@@ -161,8 +172,11 @@ class ClosedLoopModel(LoopClosedTree):
         forearm: str | float = "rod",
         urdf: str | Path | None = None,
         closures: str | Path | None = None,
+        generated: bool | None = None,
     ):
         params = params if params is not None else R4Params()
+        if generated not in (None, True, False):
+            raise InvalidParameterError(f"generated must be None, True or False, got {generated!r}", "generated")
         if friction is not None and not isinstance(friction, Friction):
             raise InvalidParameterError(f"friction must be a Friction or None, got {friction!r}", "friction")
         self.friction = friction
@@ -188,6 +202,44 @@ class ClosedLoopModel(LoopClosedTree):
         for j, k in enumerate(self._plate.tolist()):
             self._plate_rhs[n_c + k, j] = 1.0
         self._plate_rows = [n_c + k for k in self._plate.tolist()]
+        self._parameters = self._generated_parameters(generated, source)
+
+    def _generated_parameters(self, generated: bool | None, source: str):
+        """The generated terms' parameter vector for this model, or None where they do not apply."""
+        if generated is False:
+            return None
+        mismatch = r4_topology_mismatch(self.model)
+        if mismatch is None:
+            return model_parameters(self.model)
+        if generated:
+            raise ModelFileError(f"{source}: the generated closed-loop terms do not apply: {mismatch}")
+        key = (source, mismatch)
+        if key not in _TOPOLOGY_NOTED:
+            _TOPOLOGY_NOTED.add(key)
+            warnings.warn(f"{source}: {mismatch}; the closed-loop fast paths use constraintDynamics instead of the "
+                          "generated terms (same physics, slower)", SlowPathWarning, stacklevel=3)
+        return None
+
+    @property
+    def uses_generated_terms(self) -> bool:
+        """True if the fast paths evaluate the dynamics with the generated code (r4pin.tree_terms)."""
+        return self._parameters is not None and not self.physics_overrides()
+
+    def _friction_array(self) -> np.ndarray:
+        if self.friction is None:
+            return no_friction()
+        f = self.friction
+        return np.concatenate([np.broadcast_to(np.asarray(f.viscous, dtype=float), (N_LEGS,)),
+                               np.broadcast_to(np.asarray(f.coulomb, dtype=float), (N_LEGS,)),
+                               [float(f.coulomb_velocity)]])
+
+    def kernel(self):
+        """The model as a compiled run takes it (r4pin.plant.PlantKernel, on the generated terms), or None
+        (constraintDynamics path, or a subclass that overrides the physics)."""
+        if self._parameters is None or not self._fast_path_allowed():
+            return None
+        return PlantKernel(TREE, self._assembly.table, 0.0, 0.0, self._parameters,
+                           self._idx.reshape(-1, 1).astype(np.int64), self._friction_array())
 
     def __repr__(self) -> str:
         fr = "none" if self.friction is None else repr(self.friction)
@@ -326,9 +378,13 @@ class ClosedLoopModel(LoopClosedTree):
 
     # ------------------------------------------------------------------ stepping (step: LoopClosedTree)
     def fast_stepper(self, h: float, substeps: int):
-        """``substeps`` RK4 steps of h [s] (r4pin.plant): each stage one compiled call (the stage's
+        """``substeps`` RK4 steps of h [s] (r4pin.plant): one compiled call on the generated terms
+        (r4pin.tree_dynamics), or, where they do not apply, each stage one compiled call (the stage's
         state, the tree assembled there) and one ``constraintDynamics``; None in a subclass that
         overrides the physics."""
+        kernel = self.kernel()
+        if kernel is not None:
+            return _generated_stepper(kernel, h, substeps, self._assembly.legs)
         if not self._fast_path_allowed():
             return None
         model, data, cmodels, cdatas, prox = self.model, self.data, self._cmodels, self._cdatas, self.prox
@@ -360,12 +416,16 @@ class ClosedLoopModel(LoopClosedTree):
         """(x, v) ↦ (M as 6 numbers, c + g (3)) from one constraint-dynamics solve (r4pin.plant), or None
         in a subclass that overrides the physics.
 
-        One solve at zero torque gives the free plate acceleration
+        On the generated terms, M and h directly (r4pin.tree_dynamics.terms). Otherwise
+        one solve at zero torque gives the free plate acceleration
         ẍ₀ = −M⁻¹·(c + g); the KKT factorisation it leaves in ``data`` gives
         M⁻¹ (the plate response to unit forces on its joints), so
         M = (M⁻¹)⁻¹ and c + g = −M·ẍ₀: the quantities of :meth:`task_space_terms`
         by another algorithm (friction excluded, as there).
         """
+        kernel = self.kernel()
+        if kernel is not None:
+            return _generated_terms(kernel, self._assembly.legs)
         if not self._fast_path_allowed():
             return None
         model, data, cmodels, cdatas, prox = self.model, self.data, self._cmodels, self._cdatas, self.prox
@@ -389,6 +449,49 @@ class ClosedLoopModel(LoopClosedTree):
             return m, (-(ma * a0 + mb * a1 + mc * a2), -(mb * a0 + md * a1 + me * a2), -(mc * a0 + me * a1 + mf * a2))
 
         return terms_at
+
+
+_TOPOLOGY_NOTED: set = set()
+
+
+def _generated_stepper(kernel: PlantKernel, h: float, substeps: int, robot):
+    """A Stepper on the generated terms: one compiled call a step (r4pin.tree_dynamics.rk4_steps)."""
+    table, p, index, friction = kernel.table, kernel.parameters, kernel.index, kernel.friction
+    work, rk = np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(integrators.work_size(6))
+    step = tree_dynamics.rk4_steps
+
+    def advance(x, v, tau):
+        status, leg, x1, v1 = step(table, p, index, friction, x[0], x[1], x[2], v[0], v[1], v[2], tau[0], tau[1],
+                                   tau[2], tau[3], h, substeps, work, rk)
+        if status != legs.OK:
+            _raise_at(robot, status, rk[24:27], leg)
+        return x1, v1
+
+    return advance
+
+
+def _generated_terms(kernel: PlantKernel, robot):
+    """(x, v) ↦ (M as 6 numbers, c + g (3)) on the generated terms."""
+    table, p, index = kernel.table, kernel.parameters, kernel.index
+    n = index.shape[0]
+    work, q, v, s, a0, out = (np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(n), np.empty(n), np.empty((n, 3)),
+                              np.empty(n), np.empty(tree_dynamics.TERMS_SIZE))
+
+    def terms_at(x, xdot):
+        status, leg = tree_dynamics.terms(table, p, index, x[0], x[1], x[2], xdot[0], xdot[1], xdot[2], work, q, v,
+                                          s, a0, out)
+        if status != legs.OK:
+            _raise_at(robot, status, x, leg)
+        m = out.tolist()
+        return tuple(m[:6]), tuple(m[6:])
+
+    return terms_at
+
+
+def _raise_at(robot, status: int, x, leg: int):
+    if status in (legs.NONFINITE, legs.PARALLEL):
+        _check_finite(np.array([math.nan]), x)
+    robot.raise_for(status, x, leg)
 
 
 @njit(cache=True)
@@ -419,9 +522,7 @@ def rk4_finish(rk, h, acc, plate):
 
 
 def _raise_stage(asm: TreeAssembly, status: int, rk: np.ndarray, leg: int):
-    if status == legs.NONFINITE:
-        _check_finite(np.array([math.nan]), rk[24:27])
-    asm.legs.raise_for(status, rk[24:27], leg)
+    _raise_at(asm.legs, status, rk[24:27], leg)
 
 
 def _one_state(x, xdot):

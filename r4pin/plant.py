@@ -20,20 +20,25 @@ A **task-space model** (:class:`TaskSpaceModel`) has ``params`` and
 ``task_space_terms(x, xdot)`` (M, c, g and Jm of M·ẍ + c + g = Jmᵀ·τ); it
 may provide ``fast_terms()``: a function ``(x, v) -> (M as 6 numbers,
 c + g as 3)`` on float tuples, or None, with the same rule.
+
+Finally a model may provide ``kernel()``: a :class:`PlantKernel`, the numbers
+a compiled run needs (r4pin.sampled_loop) — then :func:`r4pin.simulate` runs
+the whole loop in one compiled call when the controller can too.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from . import integrators
 from .params import R4Params
 
-__all__ = ["Plant", "TaskSpaceModel", "Stepper", "SlowPathWarning", "BuiltinModel", "stepper_for", "python_stepper"]
+__all__ = ["Plant", "TaskSpaceModel", "Stepper", "SlowPathWarning", "BuiltinModel", "stepper_for", "python_stepper",
+           "PlantKernel", "SIMPLIFIED", "TREE", "no_friction"]
 
 Vec3 = tuple[float, float, float]
 #: (x, v, τ) ↦ (x, v): ``substeps`` RK4 steps of the plate state under a held torque.
@@ -60,6 +65,39 @@ class TaskSpaceModel(Protocol):
     def task_space_terms(self, x, xdot):
         """M (3, 3) [kg], c (3,) and g (3,) [N] and Jm (4, 3) of M·ẍ + c + g = Jmᵀ·τ at (x, ẋ)."""
         ...
+
+
+#: Kinds of compiled model: the simplified model (eq. 1/7), the closed-loop tree on generated terms
+SIMPLIFIED, TREE = 1, 2
+
+
+class PlantKernel(NamedTuple):
+    """What a compiled run needs of a model (a plant, or a controller's model), all numbers.
+
+    Every field has the same type for every kind (unused ones are empty
+    arrays), so one compiled loop serves them all.
+
+    Attributes:
+        kind: SIMPLIFIED or TREE.
+        table: (4, legs.TABLE_COLUMNS) the robot's leg table (r4pin.legs.leg_table).
+        mtot, itot: SIMPLIFIED: Mtot [kg] and Itot [kg·m²] of eq. (1)/(7).
+        parameters: TREE: the generated terms' parameter vector (r4pin.tree_terms.model_parameters).
+        index: TREE: (15, 1) position in the tree's q and v of each r4pin-order coordinate.
+        friction: TREE: (9,) viscous b (4) [N·m·s/rad], Coulomb τ_c (4) [N·m], ω_c [rad/s] at the motors.
+    """
+
+    kind: int
+    table: np.ndarray
+    mtot: float
+    itot: float
+    parameters: np.ndarray
+    index: np.ndarray
+    friction: np.ndarray
+
+
+def no_friction() -> np.ndarray:
+    """The friction field of a PlantKernel without friction (ω_c = 1 keeps tanh finite)."""
+    return np.array([0.0] * 8 + [1.0])
 
 
 class SlowPathWarning(UserWarning):

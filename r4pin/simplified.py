@@ -18,7 +18,7 @@ from ._validate import as_points, same_batch
 from .errors import InvalidParameterError, SingularityError
 from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, PAPER_ITOT, R4Params
-from .plant import BuiltinModel
+from .plant import SIMPLIFIED, BuiltinModel, PlantKernel, no_friction
 
 __all__ = ["SimplifiedModel", "TaskSpaceTerms"]
 
@@ -137,6 +137,14 @@ class SimplifiedModel(BuiltinModel):
             return x1, v1
 
         return advance
+
+    def kernel(self):
+        """The model as a compiled run takes it (r4pin.plant.PlantKernel), or None in a subclass that
+        overrides the physics."""
+        if not self._fast_path_allowed():
+            return None
+        return PlantKernel(SIMPLIFIED, self._legs.table, self.mtot, self.itot, np.empty(0),
+                           np.empty((0, 1), dtype=np.int64), no_friction())
 
     def fast_terms(self):
         """(x, v) ↦ (M as 6 numbers, c + g (3)) compiled, or None in a subclass that overrides the physics."""

@@ -18,9 +18,9 @@ import secrets
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
 from . import legs
+from . import sampled_loop as sl
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
 from .kinematics import _parallel_measures
 from .legs import INVERSE_LIMIT, Legs
@@ -128,66 +128,106 @@ def simulate(
     noise_rows = np.empty((0, N_LEGS))
     if options.noise_std > 0:
         noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS))
-    step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
-    readings = np.empty((n + 1, N_LEGS))  # q_m,k: what the controller is given, recorded as it is
-    encoders = Legs(plant.params)
-    advance = stepper_for(plant, ts / options.substeps, options.substeps)
-    limit = float(plant.params.torque_limit)
-    isfinite = math.isfinite
-    times_list = times.tolist()
-
-    x = tuple(ref_pos[0].tolist())
-    v = (0.0, 0.0, 0.0)
-    held = [0.0] * N_LEGS
-    pos, vel, taus = [], [], []
-    saturated = 0
+    run = _Run(n, ref_pos, noise_rows, options, float(plant.params.torque_limit), Legs(plant.params))
+    run.carry[sl.X:sl.X + 3] = ref_pos[0]  # the plate starts at rest on the reference
     controller.reset()
     prepare = getattr(controller, "prepare", None)
     if callable(prepare):  # the optional hook: reference-side precomputation, vectorised
         prepare(times, TrajectorySample(ref_pos, ref_vel, ref_acc))
-    done = 0
+    h = ts / options.substeps
+    make_ck, make_pk = getattr(controller, "kernel", None), getattr(plant, "kernel", None)
+    ck = make_ck() if callable(make_ck) else None
+    pk = make_pk() if ck is not None and callable(make_pk) else None
     try:
-        ndarray, shape4, low = np.ndarray, (N_LEGS,), -limit
-        table, read, ok, work = encoders.table, read_encoders, legs.OK, np.empty((N_LEGS, legs.OUT_COLUMNS))
-        for k, t_k, ref_x, ref_v, ref_a in zip(range(n + 1), times_list, ref_pos, ref_vel, ref_acc, strict=True):
-            # readings[k] = IK_plant(x) (+ noise, quantised), compiled
-            status, leg = read(table, x[0], x[1], x[2], noise_rows, step, readings, k, work)
-            if status != ok:
-                encoders.raise_for(status, x, leg)
-            out = controller(t_k, readings[k], TrajectorySample(ref_x, ref_v, ref_a))
-            tau = out.tolist() if type(out) is ndarray and out.shape == shape4 else _torque_list(out)
-            t0, t1, t2, t3 = tau
-            if not (low <= t0 <= limit and low <= t1 <= limit and low <= t2 <= limit and low <= t3 <= limit):
-                if not (isfinite(t0) and isfinite(t1) and isfinite(t2) and isfinite(t3)):
-                    raise _Stop(f"the controller returned a non-finite torque {tau}")
-                for i, u in enumerate(tau):  # saturation motor by motor, after any feedforward
-                    if u > limit:
-                        tau[i] = limit
-                        saturated += 1
-                    elif u < -limit:
-                        tau[i] = -limit
-                        saturated += 1
-            pos += x  # flat lists (a float each): cheaper to append and to turn into arrays
-            vel += v
-            taus += tau
-            if k == n:
-                break
-            applied, held = (held, tau) if options.delay else (tau, tau)
-            x, v = advance(x, v, applied)
-            if not isfinite(x[0] + x[1] + x[2] + v[0] + v[1] + v[2]):
-                raise _Stop(f"the plate state became non-finite: x = {x}, ẋ = {v}")
-            if progress is not None and k - done >= _PROGRESS_EVERY:
-                progress(k - done)
-                done = k
+        if pk is not None:  # the whole run compiled (r4pin.sampled_loop.run), in chunks for progress
+            run.compiled(ck, pk, ref_pos, ref_vel, ref_acc, h, progress, controller)
+        else:
+            run.python(controller, stepper_for(plant, h, options.substeps), times, ref_pos, ref_vel, ref_acc,
+                       progress)
     except (_Stop, UnreachableError, SingularityError) as exc:
-        m = len(pos) // 3
-        partial = _result(times[:m], ref_pos[:m], pos, vel, readings[:m], taus, saturated, metadata,
-                          status=f"diverged at sample {m} (t = {m * ts:.6g} s): {exc}")
+        m = run.done
+        partial = run.result(times, ref_pos, metadata, m, status=f"diverged at sample {m} (t = {m * ts:.6g} s): {exc}")
         raise SimulationDivergedError(
             f"simulation diverged at sample {m} (t = {m * ts:.6g} s): {exc}", partial, m, m * ts) from exc
-    if progress is not None:
-        progress(n + 1 - done)
-    return _result(times, ref_pos, pos, vel, readings, taus, saturated, metadata)
+    return run.result(times, ref_pos, metadata, n + 1)
+
+
+class _Run:
+    """The arrays of one run and its two loops: the same four steps per sample (r4pin.sampled_loop),
+    compiled as one call or in Python around a controller's compute and a plant's stepper."""
+
+    def __init__(self, n: int, ref_pos, noise, options: SimulationOptions, limit: float, encoders: Legs):
+        self.n, self.noise, self.limit, self.encoders = n, noise, limit, encoders
+        self.step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
+        self.delay, self.substeps = bool(options.delay), int(options.substeps)
+        self.x, self.v = np.empty((n + 1, 3)), np.empty((n + 1, 3))
+        self.tau, self.q = np.empty((n + 1, N_LEGS)), np.empty((n + 1, N_LEGS))
+        self.carry = np.zeros(sl.CARRY_SIZE)
+        self.done = 0  # samples recorded
+
+    def compiled(self, ck, pk, ref_pos, ref_vel, ref_acc, h: float, progress, controller) -> None:
+        fail = np.zeros(sl.FAIL_SIZE)
+        k = 0
+        while k <= self.n:
+            stop = min(k + _PROGRESS_EVERY, self.n + 1)
+            nxt = sl.run(ck, pk, ref_pos, ref_vel, ref_acc, self.noise, self.step, self.limit, self.delay, h,
+                         self.substeps, k, stop, self.n, self.carry, self.x, self.v, self.tau, self.q, fail)
+            self.done = nxt
+            if progress is not None:
+                progress(nxt - k)
+            if fail[0]:
+                self._raise(fail, nxt, controller, ref_pos, ref_vel, ref_acc)
+            k = nxt
+
+    def _raise(self, fail, nxt: int, controller, ref_pos, ref_vel, ref_acc):
+        stage, status, leg, side, x = int(fail[0]), int(fail[1]), int(fail[2]), int(fail[3]), fail[4:7]
+        if stage == sl.READ_FAILED:
+            self.encoders.raise_for(status, x, leg)
+        if stage == sl.CONTROL_FAILED:
+            controller._raise(status, leg, side, tuple(x), TrajectorySample(ref_pos[nxt], ref_vel[nxt],
+                                                                             ref_acc[nxt]))
+        if stage == sl.TORQUE_NONFINITE:
+            raise _Stop(f"the controller returned a non-finite torque {self.tau[nxt].tolist()}")
+        if stage == sl.STEP_FAILED:
+            if status in (legs.PARALLEL, legs.NONFINITE):
+                raise _Stop(f"the plant's dynamics became singular or non-finite at x = {tuple(x.tolist())}")
+            self.encoders.raise_for(status, x, leg)
+        c = self.carry.tolist()
+        raise _Stop(f"the plate state became non-finite: x = {tuple(c[sl.X:sl.X + 3])}, ẋ = {tuple(c[sl.V:sl.V + 3])}")
+
+    def python(self, controller, advance, times, ref_pos, ref_vel, ref_acc, progress) -> None:
+        carry, n, x, v, tau, q = self.carry, self.n, self.x, self.v, self.tau, self.q
+        table, read, apply, ok = self.encoders.table, sl.read_encoders, sl.apply, legs.OK
+        noise, step, limit, delay = self.noise, self.step, self.limit, self.delay
+        work = np.empty((N_LEGS, legs.OUT_COLUMNS))
+        isfinite, done = math.isfinite, 0
+        for k, t_k in enumerate(times.tolist()):
+            status, leg = read(table, carry[sl.X], carry[sl.X + 1], carry[sl.X + 2], noise, step, q, k, work)
+            if status != ok:
+                self.encoders.raise_for(status, carry[sl.X:sl.X + 3], leg)
+            out = _torques(controller(t_k, q[k], TrajectorySample(ref_pos[k], ref_vel[k], ref_acc[k])))
+            if not apply(k, out, limit, delay, carry, x, v, tau):
+                raise _Stop(f"the controller returned a non-finite torque {out.tolist()}")
+            self.done = k + 1
+            if k == n:
+                break
+            c = carry.tolist()
+            x1, v1 = advance(c[sl.X:sl.X + 3], c[sl.V:sl.V + 3], c[sl.APPLIED:sl.APPLIED + 4])
+            carry[sl.X:sl.X + 3], carry[sl.V:sl.V + 3] = x1, v1
+            if not isfinite(x1[0] + x1[1] + x1[2] + v1[0] + v1[1] + v1[2]):
+                raise _Stop(f"the plate state became non-finite: x = {tuple(x1)}, ẋ = {tuple(v1)}")
+            if progress is not None and k + 1 - done >= _PROGRESS_EVERY:
+                progress(k + 1 - done)
+                done = k + 1
+        if progress is not None:
+            progress(n + 1 - done)
+
+    def result(self, times, ref_pos, metadata, m: int, status: str = "completed") -> SimulationResult:
+        if status != "completed":
+            metadata = dataclasses.replace(metadata, status=status)
+        return SimulationResult(t=times[:m], x_desired=ref_pos[:m], x=self.x[:m], xdot=self.v[:m],
+                                q_measured=self.q[:m], tau=self.tau[:m], saturation_count=int(self.carry[sl.SATURATED]),
+                                metadata=metadata)
 
 
 def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian: bool = True) -> None:
@@ -229,46 +269,17 @@ class _Stop(Exception):
     """Internal: the run cannot go on (becomes a SimulationDivergedError)."""
 
 
-def _torque_list(out) -> list[float]:
-    if type(out) is np.ndarray and out.shape == (N_LEGS,):
-        return out.tolist()
+def _torques(out) -> np.ndarray:
+    """A controller's output as a (4,) float array (InvalidInputError for anything else)."""
+    if type(out) is np.ndarray and out.shape == (N_LEGS,) and out.dtype == np.float64:
+        return out
     try:
         arr = np.asarray(out, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"the controller must return 4 torques, got {out!r}") from exc
     if arr.shape != (N_LEGS,):
         raise InvalidInputError(f"the controller must return 4 torques (shape (4,)), got shape {arr.shape}")
-    return arr.tolist()
-
-
-@njit(cache=True)
-def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
-    """Row k of ``out`` (N, 4) = the four readings at plate position x: IK(x) [rad], plus
-    ``noise[k]`` if ``noise`` has rows, rounded to multiples of ``step`` [rad] if step > 0.
-    Returns (status, failing leg)."""
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.IK, work)
-    if status != legs.OK:
-        return status, i
-    noisy = noise.shape[0] > 0
-    for i in range(4):
-        a = work[i, legs.Q]
-        if noisy:
-            a = a + noise[k, i]
-        if step > 0.0:
-            a = step * math.floor(a / step + 0.5)
-        out[k, i] = a
-    return legs.OK, -1
-
-
-def _result(times, ref_pos, pos, vel, readings, taus, saturated, metadata, status="completed") -> SimulationResult:
-    if status != "completed":
-        metadata = dataclasses.replace(metadata, status=status)
-
-    def arr(flat, width):
-        return np.array(flat, dtype=float).reshape(len(flat) // width, width)
-
-    return SimulationResult(t=times, x_desired=ref_pos, x=arr(pos, 3), xdot=arr(vel, 3), q_measured=readings.copy(),
-                            tau=arr(taus, N_LEGS), saturation_count=saturated, metadata=metadata)
+    return arr
 
 
 def _describe(obj) -> str:

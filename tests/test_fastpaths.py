@@ -210,7 +210,7 @@ def test_encoder_readings_are_ik_plus_noise_rounded_to_counts(rng):
     """Readings against the reference IK, plus noise, rounded to the nearest of 2^17 counts; the noise
     keeps every value at least 1e-9 rad from a rounding boundary, far beyond the 1e-13 rad the two IKs
     may differ by, so the counts must be equal."""
-    from r4pin.simulation import read_encoders
+    from r4pin.sampled_loop import read_encoders
 
     step = 2.0 * np.pi / 2**17
     xs = workspace_points(rng, 60)

@@ -32,10 +32,12 @@ from .. import _sym3, legs
 from ..errors import InvalidParameterError, SingularityError
 from ..legs import INVERSE_LIMIT, Legs
 from ..params import R4Params
+from ..plant import PlantKernel, no_friction
 from ..trajectories import TrajectorySample
 from . import state as S
 
-__all__ = ["Controller", "PlateEstimate", "JointReference", "check_gain", "FK_TOLERANCE", "FK_ITERATIONS"]
+__all__ = ["Controller", "PlateEstimate", "JointReference", "ControllerKernel", "check_gain", "FK_TOLERANCE",
+           "FK_ITERATIONS"]
 
 #: FK of the plate estimate: step length [m] at which Gauss–Newton stops, and its iteration cap
 FK_TOLERANCE = 1e-10
@@ -43,6 +45,27 @@ FK_ITERATIONS = 50
 
 #: Where a compiled law failed: at the measured configuration or at the reference
 MEASURED, REFERENCE = 0, 1
+
+#: Kinds of compiled law (r4pin.sampled_loop)
+DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
+
+
+class ControllerKernel(NamedTuple):
+    """What a compiled run needs of a controller, all numbers (see r4pin.sampled_loop).
+
+    Attributes:
+        kind: DUAL_SPACE (also the Cartesian PID), JOINT_PID, CT_SIMPLIFIED, CT_TREE.
+        table: (4, legs.TABLE_COLUMNS) the controller's robot.
+        gains: the law's gains as its ``law_gains()`` gives them, as an array.
+        state: the controller's own :attr:`Controller.state` (updated in place by the run).
+        model: a computed torque's model (r4pin.plant.PlantKernel); an unused one otherwise.
+    """
+
+    kind: int
+    table: np.ndarray
+    gains: np.ndarray
+    state: np.ndarray
+    model: PlantKernel
 
 
 class PlateEstimate(NamedTuple):
@@ -147,6 +170,22 @@ class Controller(ABC):
     def gains(self) -> dict[str, float]:
         """The controller's gains by name, in SI units (for result metadata)."""
         return {"preload": self.preload}
+
+    def kernel(self) -> ControllerKernel | None:
+        """The law as a compiled run takes it, or None (the default: simulate calls :meth:`compute`).
+
+        The built-in controllers return one unless a subclass overrides ``compute``.
+        """
+        return None
+
+    def _kernel(self, reference: type, kind: int, model: PlantKernel | None = None) -> ControllerKernel | None:
+        """A ControllerKernel of this law, if ``compute`` is ``reference``'s own."""
+        if type(self).compute is not reference.compute:
+            return None
+        if model is None:
+            model = PlantKernel(0, self._legs.table, 0.0, 0.0, np.empty(0), np.empty((0, 1), dtype=np.int64),
+                                no_friction())
+        return ControllerKernel(kind, self._legs.table, np.array(self.law_gains(), dtype=float), self.state, model)
 
     def __repr__(self) -> str:
         inner = ", ".join(f"{k}={v:g}" for k, v in self.gains().items())

@@ -5,12 +5,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .. import _sym3, legs, simplified
+from .. import _sym3, legs, simplified, tree_dynamics
 from ..legs import INVERSE_LIMIT
+from ..plant import SIMPLIFIED, TREE
 from ..simplified import SimplifiedModel
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import FK_ITERATIONS, FK_TOLERANCE, MEASURED, Controller, check_gain, distribute, estimate, pid
+from .base import (
+    CT_SIMPLIFIED,
+    CT_TREE,
+    FK_ITERATIONS,
+    FK_TOLERANCE,
+    MEASURED,
+    Controller,
+    check_gain,
+    distribute,
+    estimate,
+    pid,
+)
 
 __all__ = ["ComputedTorque"]
 
@@ -52,8 +64,9 @@ class ComputedTorque(Controller):
         self.kp = check_gain(p.kp / mtot if kp is None else kp, "kp")
         self.ki = check_gain(p.ki / mtot if ki is None else ki, "ki")
         self.kd = check_gain(p.kd / mtot if kd is None else kd, "kd")
-        fast_terms = getattr(model, "fast_terms", None)
+        fast_terms, kernel = getattr(model, "fast_terms", None), getattr(model, "kernel", None)
         self._terms = fast_terms() if callable(fast_terms) else None
+        self._model_kernel = kernel() if callable(kernel) and self._terms is not None else None
         # the whole sample in one compiled call when the model is the simplified one (and not overridden)
         self._simplified = isinstance(model, SimplifiedModel) and self._terms is not None
         self._work = np.empty((4, legs.OUT_COLUMNS))  # Jm(x_m), written by the kernel each sample
@@ -84,6 +97,12 @@ class ComputedTorque(Controller):
         terms = self.model.task_space_terms(np.array(x), np.array(v))
         return tuple((terms.mass @ np.asarray(acc) + terms.bias + terms.gravity).tolist())
 
+    def kernel(self):
+        mk = self._model_kernel
+        if mk is None:
+            return None
+        return self._kernel(ComputedTorque, CT_SIMPLIFIED if mk.kind == SIMPLIFIED else CT_TREE, mk)
+
     def command(self, x, xdot, acceleration) -> np.ndarray:
         """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,): the torques that give the
         plate the acceleration ``acceleration`` at the state (x, ẋ), if the model is right."""
@@ -102,6 +121,14 @@ class ComputedTorque(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         q = np.asarray(q_measured, dtype=float)
         table, gains = self._legs.table, self.law_gains()
+        mk = self._model_kernel
+        if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
+            status, leg, side, x0, x1, x2, tau = law_tree(table, gains, self.state, q, reference.position,
+                                                          reference.acceleration, mk.table, mk.parameters, mk.index,
+                                                          mk.friction)
+            if status != legs.OK:
+                self._raise(status, leg, side, (x0, x1, x2), reference)
+            return tau
         if self._simplified:
             m = self.model
             status, leg, side, x0, x1, x2, tau = law_simplified(table, gains, self.state, q, reference.position,
@@ -127,7 +154,7 @@ def command_acceleration(table, gains, st, q, xd, ad, work):
     ẋ_m is the backward difference of the estimates (zero at the first sample);
     Jm(x_m) goes into ``work``.
     """
-    kp, ki, kd, ts, _, tol, iterations, limit = gains
+    kp, ki, kd, ts, tol, iterations, limit = gains[0], gains[1], gains[2], gains[3], gains[5], gains[6], gains[7]
     status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit, work)
     zero = (0.0, 0.0, 0.0)
     if status != legs.OK:
@@ -158,5 +185,29 @@ def law_simplified(table, gains, st, q, xd, ad, model_table, mtot, itot):
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + b0
     m1 = b * acc[0] + d * acc[1] + e * acc[2] + b1
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + b2
+    distribute(work, ninv, m0, m1, m2, gains[4], tau)
+    return legs.OK, -1, MEASURED, x0, x1, x2, tau
+
+
+@njit(cache=True)
+def law_tree(table, gains, st, q, xd, ad, model_table, p, index, friction):
+    """One sample on the closed-loop model's generated terms (M, c + g at x_m, friction excluded as in
+    task_space_terms; r4pin.tree_dynamics): (status, leg, side, x_m (3), Γ (4,))."""
+    tau = np.zeros(4)
+    work = np.empty((4, legs.OUT_COLUMNS))
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, work)
+    if status != legs.OK:
+        return status, i, MEASURED, x0, x1, x2, tau
+    n = index.shape[0]
+    model_work, qt, vt, s, a0, out = (np.empty((4, legs.OUT_COLUMNS)), np.empty(n), np.empty(n), np.empty((n, 3)),
+                                      np.empty(n), np.empty(tree_dynamics.TERMS_SIZE))
+    status, i = tree_dynamics.terms(model_table, p, index, x0, x1, x2, v[0], v[1], v[2], model_work, qt, vt, s, a0,
+                                    out)
+    if status != legs.OK:
+        return status, i, MEASURED, x0, x1, x2, tau
+    a, b, c, d, e, f = out[0], out[1], out[2], out[3], out[4], out[5]
+    m0 = a * acc[0] + b * acc[1] + c * acc[2] + out[6]
+    m1 = b * acc[0] + d * acc[1] + e * acc[2] + out[7]
+    m2 = c * acc[0] + e * acc[1] + f * acc[2] + out[8]
     distribute(work, ninv, m0, m1, m2, gains[4], tau)
     return legs.OK, -1, MEASURED, x0, x1, x2, tau

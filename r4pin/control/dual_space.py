@@ -11,7 +11,18 @@ from ..legs import INVERSE_LIMIT
 from ..params import R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import FK_ITERATIONS, FK_TOLERANCE, MEASURED, REFERENCE, Controller, check_gain, distribute, estimate, pid
+from .base import (
+    DUAL_SPACE,
+    FK_ITERATIONS,
+    FK_TOLERANCE,
+    MEASURED,
+    REFERENCE,
+    Controller,
+    check_gain,
+    distribute,
+    estimate,
+    pid,
+)
 
 __all__ = ["DualSpace", "CartesianPID"]
 
@@ -83,6 +94,9 @@ class DualSpace(Controller):
         return (self.kp, self.ki, self.kd, self.kffc, self.kffa, self.sample_time, self.preload, FK_TOLERANCE,
                 float(FK_ITERATIONS), INVERSE_LIMIT)
 
+    def kernel(self):
+        return self._kernel(DualSpace, DUAL_SPACE)
+
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         status, leg, side, x0, x1, x2, tau = law(self._legs.table, self.law_gains(), self.state,
                                                  np.asarray(q_measured, dtype=float), reference.position,
@@ -119,7 +133,8 @@ def law(table, gains, st, q, xd, vd, ad):
     ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
     (3,) the reference sample. On a status other than OK the state is unchanged.
     """
-    kp, ki, kd, kffc, kffa, ts, preload, tol, iterations, limit = gains
+    kp, ki, kd, kffc, kffa, ts = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    preload, tol, iterations, limit = gains[6], gains[7], gains[8], gains[9]
     tau = np.zeros(4)
     ref = np.empty((4, legs.OUT_COLUMNS))
     status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,

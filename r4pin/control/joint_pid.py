@@ -11,7 +11,7 @@ from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import REFERENCE, Controller, check_gain
+from .base import JOINT_PID, REFERENCE, Controller, check_gain
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -81,6 +81,9 @@ class JointPID(Controller):
     def law_gains(self) -> tuple:
         """(Kp (4), Ki (4), Kd (4), Kffa, Ts) as :func:`law` takes them."""
         return (*self.kp, *self.ki, *self.kd, self.kffa, self.sample_time)
+
+    def kernel(self):
+        return self._kernel(JointPID, JOINT_PID)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         status, leg, tau = law(self._legs.table, self.law_gains(), self.state, np.asarray(q_measured, dtype=float),

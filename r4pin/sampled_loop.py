@@ -1,0 +1,163 @@
+"""The sampled 10 kHz loop: one sample's steps, compiled once, and the whole run compiled.
+
+Every sample k of a run does, in this order (docs/model.md §3):
+
+1. **read**: q_m,k = IK_plant(x(t_k)), plus noise_k, rounded to whole encoder
+   counts (:func:`read_encoders`);
+2. **control**: Γ_k = law(t_k, q_m,k, reference_k);
+3. **apply**: Γ_k saturated at ±Γmax motor by motor, the sample (x, ẋ, Γ)
+   recorded, and the torque held over [t_k, t_k+1) chosen: Γ_k, or Γ_{k−1}
+   with the one-sample delay (:func:`apply`);
+4. **step**: the plant integrated over Ts with that torque held.
+
+:func:`r4pin.simulate` runs these steps for a whole run in one compiled
+call (:func:`run`, in chunks so that progress and Ctrl-C get through) when
+the controller and the plant both provide kernels (built-in laws and models,
+not overridden); otherwise it runs the same steps in Python, calling the
+controller's ``compute`` and the plant's stepper. The state carried from one
+sample to the next lives in one array (layout below).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import legs, simplified, tree_dynamics
+from .control import computed_torque, dual_space, joint_pid
+from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REFERENCE
+from .plant import SIMPLIFIED
+
+__all__ = ["read_encoders", "apply", "run", "CARRY_SIZE", "X", "V", "HELD", "APPLIED", "SATURATED"]
+
+# ---------------------------------------------------------------- the carried state
+#: [0:3] plate position x [m], [3:6] velocity ẋ [m/s], [6:10] the last commanded (saturated) torque,
+#: [10:14] the torque held over the current interval [N·m], [14] (sample, motor) pairs saturated so far
+X, V, HELD, APPLIED, SATURATED = 0, 3, 6, 10, 14
+CARRY_SIZE = 15
+
+#: Where a compiled run stopped early (the ``fail`` array's first entry)
+READ_FAILED, CONTROL_FAILED, TORQUE_NONFINITE, STEP_FAILED, STATE_NONFINITE = 1, 2, 3, 4, 5
+#: fail = [stage, status, leg, side, x0, x1, x2]
+FAIL_SIZE = 7
+
+
+@njit(cache=True)
+def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
+    """Row k of ``out`` (N, 4) = the four readings at plate position x: IK(x) [rad], plus
+    ``noise[k]`` if ``noise`` has rows, rounded to multiples of ``step`` [rad] if step > 0.
+    Returns (status, failing leg)."""
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.IK, work)
+    if status != legs.OK:
+        return status, i
+    noisy = noise.shape[0] > 0
+    for i in range(4):
+        a = work[i, legs.Q]
+        if noisy:
+            a = a + noise[k, i]
+        if step > 0.0:
+            a = step * math.floor(a / step + 0.5)
+        out[k, i] = a
+    return legs.OK, -1
+
+
+@njit(cache=True)
+def apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
+    """Saturate Γ_k (4,) at ±limit motor by motor, record sample k, and set the torque held over the next
+    interval (carry[APPLIED]); False if Γ_k is not finite (nothing is then recorded)."""
+    for i in range(4):
+        if not math.isfinite(tau[i]):
+            return False
+    for i in range(4):
+        u = tau[i]
+        if u > limit:
+            u = limit
+            carry[SATURATED] += 1.0
+        elif u < -limit:
+            u = -limit
+            carry[SATURATED] += 1.0
+        out_tau[k, i] = u
+    for j in range(3):
+        out_x[k, j] = carry[X + j]
+        out_v[k, j] = carry[V + j]
+    for i in range(4):
+        carry[APPLIED + i] = carry[HELD + i] if delay else out_tau[k, i]
+        carry[HELD + i] = out_tau[k, i]
+    return True
+
+
+@njit(cache=True)
+def control(ck, q, xd, vd, ad):
+    """One sample of a built-in law: (status, leg, side, x_m (3 numbers), Γ (4,))."""
+    if ck.kind == DUAL_SPACE:
+        return dual_space.law(ck.table, ck.gains, ck.state, q, xd, vd, ad)
+    if ck.kind == JOINT_PID:
+        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, q, xd, vd, ad)
+        return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
+    m = ck.model
+    if ck.kind == CT_SIMPLIFIED:
+        return computed_torque.law_simplified(ck.table, ck.gains, ck.state, q, xd, ad, m.table, m.mtot, m.itot)
+    return computed_torque.law_tree(ck.table, ck.gains, ck.state, q, xd, ad, m.table, m.parameters, m.index,
+                                    m.friction)
+
+
+@njit(cache=True)
+def plant_step(pk, carry, h, substeps, work, rk):
+    """``substeps`` RK4 steps of h [s] of the plant under carry[APPLIED]; updates carry[X], carry[V].
+    Returns (status, leg); on failure rk[24:27] holds the position where the evaluation failed."""
+    a = APPLIED
+    if pk.kind == SIMPLIFIED:
+        status, i, x, v = simplified.rk4_steps(pk.table, pk.mtot, pk.itot, carry[0], carry[1], carry[2], carry[3],
+                                               carry[4], carry[5], carry[a], carry[a + 1], carry[a + 2],
+                                               carry[a + 3], h, substeps, work, rk)
+    else:
+        status, i, x, v = tree_dynamics.rk4_steps(pk.table, pk.parameters, pk.index, pk.friction, carry[0],
+                                                  carry[1], carry[2], carry[3], carry[4], carry[5], carry[a],
+                                                  carry[a + 1], carry[a + 2], carry[a + 3], h, substeps, work, rk)
+    if status != legs.OK:
+        return status, i
+    carry[0], carry[1], carry[2] = x
+    carry[3], carry[4], carry[5] = v
+    return legs.OK, -1
+
+
+@njit(cache=True)
+def run(ck, pk, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substeps, start, stop, last, carry,
+        out_x, out_v, out_tau, out_q, fail):
+    """Samples start … stop − 1 of a run whose last sample is ``last``, all four steps compiled.
+
+    ``ck``, ``pk``: the controller's and the plant's kernels (r4pin.control.base.ControllerKernel,
+    r4pin.plant.PlantKernel); references (N, 3); ``noise`` (N, 4) or (0, 4); ``step`` the encoder
+    count [rad] (0: ideal); ``carry`` the state between samples (layout above); out_* (N, ·) the
+    record. Returns the next sample to run; if it is below ``stop`` and ``fail[0]`` is set, the run
+    stopped there (fail = [stage, status, leg, side, x0, x1, x2]).
+    """
+    work = np.empty((4, legs.OUT_COLUMNS))
+    rk = np.empty(30)
+    for k in range(start, stop):
+        status, i = read_encoders(pk.table, carry[0], carry[1], carry[2], noise, step, out_q, k, work)
+        if status != legs.OK:
+            fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
+            return k
+        status, i, side, x0, x1, x2, tau = control(ck, out_q[k], ref_pos[k], ref_vel[k], ref_acc[k])
+        if status != legs.OK:
+            fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
+            return k
+        if not apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
+            fail[0] = TORQUE_NONFINITE
+            for j in range(4):
+                out_tau[k, j] = tau[j]
+            return k
+        if k == last:
+            return k + 1
+        status, i = plant_step(pk, carry, h, substeps, work, rk)
+        if status != legs.OK:
+            fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = STEP_FAILED, status, i, rk[24], rk[25], rk[26]
+            return k + 1
+        for j in range(6):
+            if not math.isfinite(carry[j]):
+                fail[0] = STATE_NONFINITE
+                return k + 1
+    return stop
