@@ -1,0 +1,199 @@
+"""Base parameters (QR with column pivoting) and weighted least squares (IDIM-LS).
+
+Base parameters (Gautier 1990, numerical method): stack the regressor at
+random states, equilibrate its columns, and factor W·D⁻¹·P = Q·R with column
+pivoting. The first r = rank pivoted columns are independent; the others are
+W₂ = W₁·β₂ with β₂ = D₁⁻¹·R₁₁⁻¹·R₁₂·D₂, so W·θ = W₁·θ_b with the base
+parameters θ_b = θ₁ + β₂·θ₂ = β·θ (θ₁, θ₂ the parameters of the
+independent and dependent columns). Columns that are zero everywhere
+(parameters with no effect) are dependent with β = 0.
+
+Weighted least squares (Gautier's IDIM-WLS): ordinary least squares, then
+each equation row (the x, y and z rows of Jmᵀ·τ) weighted by 1/σ_j, σ_j²
+its residual variance, and solved again (three times, the weights from the
+last residuals: OLS residuals mix the rows' noise levels); the covariance of the estimate is
+σ̂²·(YᵀWY)⁻¹ with σ̂² the weighted residual variance (≈ 1). These standard
+deviations assume independent residuals; filtered, decimated data are
+correlated, so read them as lower bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import InvalidInputError
+from .regressors import Samples
+
+__all__ = ["BaseParameters", "Estimate", "least_squares", "random_states", "RANK_TOLERANCE"]
+
+_REWEIGHTS = 3  # weighted solves: the weights change by < 1 % after the third on the data of the tests
+
+#: |R_ii| / |R_00| below which a pivoted column counts as dependent (equilibrated columns).
+RANK_TOLERANCE = 1e-9
+
+
+def random_states(params, n: int, seed: int = 0, radius: float = 0.25, z=(-0.6, -0.5), speed: float = 2.0,
+                  acceleration: float = 50.0) -> Samples:
+    """``n`` seeded random plate states inside the workspace cylinder (torques zero).
+
+    Positions uniform in the cylinder (radius [m], heights z [m]); velocity
+    and acceleration Gaussian with standard deviations ``speed`` [m/s] and
+    ``acceleration`` [m/s²] per axis. For the structure of a regressor only.
+    """
+    rng = np.random.default_rng(seed)
+    r = radius * np.sqrt(rng.uniform(0, 1, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    x = np.column_stack([r * np.cos(phi), r * np.sin(phi), rng.uniform(*z, n)])
+    return Samples(np.zeros(n), x, rng.normal(0, speed, (n, 3)), rng.normal(0, acceleration, (n, 3)),
+                   np.zeros((n, 4)))
+
+
+@dataclass(frozen=True, eq=False)
+class BaseParameters:
+    """The identifiable combinations θ_b = β·θ of a form's parameters.
+
+    Attributes:
+        names: (p,) the form's parameter names.
+        independent: (r,) indices of the independent columns (pivot order).
+        beta: (r, p) θ_b = β·θ (identity on the independent columns).
+        rank: r; condition_number: κ of the independent equilibrated columns at the random states.
+    """
+
+    names: tuple[str, ...]
+    independent: np.ndarray
+    beta: np.ndarray
+    rank: int
+    condition_number: float
+
+    @classmethod
+    def of(cls, form, n: int = 80, seed: int = 0, tolerance: float = RANK_TOLERANCE) -> BaseParameters:
+        """The base parameters of ``form`` from its regressor at ``n`` random states."""
+        w = form.columns(random_states(form.params, n, seed)).reshape(-1, len(form.names))
+        return cls.from_matrix(w, form.names, tolerance)
+
+    @classmethod
+    def from_matrix(cls, w: np.ndarray, names, tolerance: float = RANK_TOLERANCE) -> BaseParameters:
+        """The base parameters of the columns of a stacked regressor ``w`` (rows, p)."""
+        w = np.asarray(w, dtype=float)
+        if w.ndim != 2 or w.shape[1] != len(names):
+            raise InvalidInputError(f"w must be (rows, {len(names)}), got {w.shape}")
+        norms = np.linalg.norm(w, axis=0)
+        live = np.flatnonzero(norms > tolerance * norms.max())
+        _, r, perm = scipy.linalg.qr(w[:, live] / norms[live], mode="economic", pivoting=True)
+        diag = np.abs(np.diag(r))
+        rank = int(np.sum(diag > tolerance * diag[0]))
+        ind, dep = live[perm[:rank]], live[perm[rank:]]
+        beta = np.zeros((rank, len(names)))
+        beta[np.arange(rank), ind] = 1.0
+        if dep.size:
+            k = scipy.linalg.solve_triangular(r[:rank, :rank], r[:rank, rank:])
+            beta[:, dep] = k * norms[dep] / norms[ind][:, None]
+        cond = float(np.linalg.cond(w[:, ind] / norms[ind]))
+        return cls(tuple(names), ind, beta, rank, cond)
+
+    @property
+    def base_names(self) -> tuple[str, ...]:
+        """A name for each base parameter: its independent parameter, '+ …' if others are lumped in."""
+        out = []
+        for row, i in enumerate(self.independent):
+            others = np.count_nonzero(np.abs(self.beta[row]) > 1e-12) - 1
+            out.append(self.names[i] + (f" + {others} more" if others else ""))
+        return tuple(out)
+
+    def describe(self, row: int, terms: int = 4) -> str:
+        """Base parameter ``row`` as its largest terms, e.g. '1·plate_z.m + 1·leg0_elbow_tilt.m + …'."""
+        b = self.beta[row]
+        order = [k for k in np.argsort(-np.abs(b)) if abs(b[k]) > 1e-12]
+        text = " + ".join(f"{b[k]:.4g}·{self.names[k]}" for k in order[:terms])
+        return text + (" + …" if len(order) > terms else "")
+
+    def reduce(self, theta) -> np.ndarray:
+        """θ_b = β·θ for a full parameter vector."""
+        return self.beta @ np.asarray(theta, dtype=float)
+
+    def columns(self, y: np.ndarray) -> np.ndarray:
+        """The independent columns (..., r) of a full regressor (..., p)."""
+        return np.asarray(y)[..., self.independent]
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """A weighted least-squares estimate.
+
+    Attributes:
+        names: (p,) parameter names; theta: (p,) estimate; std: (p,) its standard deviations.
+        covariance: (p, p); sigma: (3,) residual standard deviation of each equation row [N].
+        rows: number of equations; condition_number: κ of the weighted, equilibrated regressor.
+        relative_residual: ‖y − Y·θ‖ / ‖y‖ (unweighted).
+    """
+
+    names: tuple[str, ...]
+    theta: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    sigma: np.ndarray
+    rows: int
+    condition_number: float
+    relative_residual: float
+
+    @property
+    def relative_std(self) -> np.ndarray:
+        """std / |θ| (inf where θ = 0)."""
+        with np.errstate(divide="ignore"):
+            return self.std / np.abs(self.theta)
+
+    def predict(self, y_columns: np.ndarray) -> np.ndarray:
+        """Y·θ (N, 3) for a regressor (N, 3, p)."""
+        return np.asarray(y_columns) @ self.theta
+
+    def as_dict(self) -> dict:
+        return {"names": list(self.names), "theta": self.theta.tolist(), "std": self.std.tolist(),
+                "sigma": self.sigma.tolist(), "rows": self.rows, "condition_number": self.condition_number,
+                "relative_residual": self.relative_residual}
+
+
+def least_squares(y_columns: np.ndarray, lhs: np.ndarray, names, weighted: bool = True) -> Estimate:
+    """IDIM-(W)LS: θ minimising Σ_j ‖(y_j − Y_j·θ)/σ_j‖² over the rows j = x, y, z.
+
+    Args:
+        y_columns: (N, 3, p) regressor; lhs: (N, 3) Jmᵀ·τ [N]; names: p names.
+        weighted: weight each row kind by its residual standard deviation (else OLS).
+    """
+    y_columns, lhs = np.asarray(y_columns, dtype=float), np.asarray(lhs, dtype=float)
+    n, _, p = y_columns.shape
+    if lhs.shape != (n, 3) or len(names) != p:
+        raise InvalidInputError(f"expected lhs (N, 3) and {p} names for a (N, 3, {p}) regressor, got {lhs.shape}")
+    if 3 * n <= p:
+        raise InvalidInputError(f"{3 * n} equations cannot determine {p} parameters")
+    scale = np.linalg.norm(y_columns, axis=(0, 1))
+    scale[scale == 0] = 1.0
+    a = (y_columns / scale).reshape(-1, p)  # equilibrated: the solve and κ do not depend on units
+    b = lhs.reshape(-1)
+    theta = np.linalg.lstsq(a, b, rcond=None)[0]
+    res = (b - a @ theta).reshape(n, 3)
+    sigma = np.sqrt(np.sum(res**2, axis=0) / max(n - p / 3.0, 1.0))
+    w = np.ones(3)
+    aw = a
+    if weighted:  # re-weighted until the weights settle: OLS residuals mix the rows' noise levels
+        floor = 1e-15 * max(float(np.sqrt(np.mean(b**2))), 1e-300)
+        for _ in range(_REWEIGHTS):
+            w = 1.0 / np.maximum(sigma, floor)
+            w /= w.max()
+            aw = (a.reshape(n, 3, p) * w[None, :, None]).reshape(-1, p)
+            theta = np.linalg.lstsq(aw, (lhs * w).reshape(-1), rcond=None)[0]
+            res = (b - a @ theta).reshape(n, 3)
+            sigma = np.sqrt(np.sum(res**2, axis=0) / max(n - p / 3.0, 1.0))
+    rw = (lhs * w).reshape(-1) - aw @ theta
+    s2 = float(rw @ rw) / (3 * n - p)
+    r_factor = np.linalg.qr(aw, mode="r")
+    r_inv = scipy.linalg.solve_triangular(r_factor, np.eye(p))
+    cov = s2 * (r_inv @ r_inv.T) / np.outer(scale, scale)
+    theta = theta / scale
+    rel = float(np.linalg.norm(b - y_columns.reshape(-1, p) @ theta) / np.linalg.norm(b))
+    res = (b - y_columns.reshape(-1, p) @ theta).reshape(n, 3)
+    sigma = np.sqrt(np.sum(res**2, axis=0) / max(n - p / 3.0, 1.0))
+    return Estimate(tuple(names), theta, np.sqrt(np.diag(cov)), cov, sigma, 3 * n,
+                    float(np.linalg.cond(aw)), rel)

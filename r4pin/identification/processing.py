@@ -1,0 +1,129 @@
+"""From recorded encoder counts and torques to the samples a regressor needs.
+
+What a practitioner does (Gautier's IDIM practice): forward kinematics of
+the readings (least squares over the four, :func:`r4pin.solve_forward_kinematics`),
+a zero-phase Butterworth low-pass (scipy.signal ``butter`` + ``filtfilt``)
+of the positions and of the torques alike (the same filter on both sides of
+the equation), velocity and acceleration by central differences of the
+filtered positions, decimation, and the edges dropped where the filter has
+no data on one side. The torque is centred on the sample instants first:
+the controller holds τ_k over [t_k, t_k + Ts), so the force around t_k is
+(τ_{k−1} + τ_k)/2 to first order.
+
+The Coulomb term tanh(q̇/ω_c) is nearly a sign: it steps where a motor
+reverses, and the filtered torque holds that step smoothed while the same
+function of the filtered rate does not (a few per cent of Jmᵀ·τ with
+realistic friction). So it is filtered in parallel with the torques
+(Gautier's parallel filtering): computed at the full rate from the filtered
+motion, then put through the same filter and decimated (``Samples.coulomb``).
+
+:func:`exact_samples` gives the ideal counterpart: the simulator's own
+plate state and the plant's acceleration at each sample instant (right
+after the torque switch), for checks to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from ..errors import InvalidParameterError
+from ..kinematics import inverse_jacobian, solve_forward_kinematics
+from .regressors import Samples
+
+__all__ = ["Processing", "process", "measured_samples", "exact_samples"]
+
+
+@dataclass(frozen=True)
+class Processing:
+    """Filter and decimation settings.
+
+    Attributes:
+        cutoff: low-pass cut-off [Hz] (Butterworth, applied forward and back).
+        order: Butterworth order (the zero-phase response has twice this roll-off).
+        decimation: keep every ``decimation``-th sample after filtering.
+        edge: time dropped at each end [s].
+        centre_torque: centre the held torque on the sample instants.
+        coulomb_velocity: ω_c [rad/s] of the Coulomb feature filtered in
+            parallel (the identification's friction model); None: no feature.
+    """
+
+    cutoff: float = 40.0
+    order: int = 4
+    decimation: int = 10
+    edge: float = 0.05
+    centre_torque: bool = True
+    coulomb_velocity: float | None = 1e-3
+
+    def __post_init__(self):
+        if not (np.isfinite(self.cutoff) and self.cutoff > 0):
+            raise InvalidParameterError(f"cutoff must be > 0 [Hz], got {self.cutoff!r}", "cutoff")
+        for name in ("order", "decimation"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidParameterError(f"{name} must be a whole number >= 1, got {v!r}", name)
+        if not (np.isfinite(self.edge) and self.edge >= 0):
+            raise InvalidParameterError(f"edge must be >= 0 [s], got {self.edge!r}", "edge")
+        if self.coulomb_velocity is not None and not (np.isfinite(self.coulomb_velocity)
+                                                      and self.coulomb_velocity > 0):
+            raise InvalidParameterError(f"coulomb_velocity must be > 0 [rad/s] or None, got "
+                                        f"{self.coulomb_velocity!r}", "coulomb_velocity")
+
+
+def _keep(t: np.ndarray, edge: float, decimation: int) -> np.ndarray:
+    inside = np.flatnonzero((t >= t[0] + edge - 1e-12) & (t <= t[-1] - edge + 1e-12))
+    if inside.size < 2:
+        raise InvalidParameterError(f"edge {edge} s leaves no samples of a {t[-1] - t[0]:.3g} s record", "edge")
+    return inside[::decimation]
+
+
+def process(t, q_measured, tau, params, processing: Processing | None = None) -> Samples:
+    """Samples from encoder readings q_m (N, 4) [rad] and measured torques τ (N, 4) [N·m] at instants t (N,) [s].
+
+    Raises:
+        InvalidParameterError: the cut-off is at or above the Nyquist
+            frequency, or the record is too short for the filter and edges.
+    """
+    s = processing if processing is not None else Processing()
+    t, q_measured, tau = (np.asarray(a, dtype=float) for a in (t, q_measured, tau))
+    dt = float(t[1] - t[0])
+    fs = 1.0 / dt
+    if s.cutoff >= 0.5 * fs / s.decimation:
+        raise InvalidParameterError(f"cutoff {s.cutoff} Hz must lie below the decimated Nyquist frequency "
+                                    f"{0.5 * fs / s.decimation:g} Hz", "cutoff")
+    x_m = solve_forward_kinematics(q_measured, params).x
+    if s.centre_torque:
+        tau = np.concatenate([tau[:1], 0.5 * (tau[:-1] + tau[1:])])
+    b, a = scipy.signal.butter(s.order, s.cutoff, fs=fs)
+    if len(t) <= 3 * max(len(a), len(b)):
+        raise InvalidParameterError(f"a record of {len(t)} samples is too short for the filter", "order")
+    x_f = scipy.signal.filtfilt(b, a, x_m, axis=0)
+    tau_f = scipy.signal.filtfilt(b, a, tau, axis=0)
+    xd = np.gradient(x_f, dt, axis=0)
+    xdd = np.gradient(xd, dt, axis=0)
+    keep = _keep(t, s.edge, s.decimation)
+    if s.coulomb_velocity is None:
+        return Samples(t[keep], x_f[keep], xd[keep], xdd[keep], tau_f[keep])
+    qdot = np.einsum("nij,nj->ni", inverse_jacobian(x_f, params), xd)
+    feature = scipy.signal.filtfilt(b, a, np.tanh(qdot / s.coulomb_velocity), axis=0)
+    return Samples(t[keep], x_f[keep], xd[keep], xdd[keep], tau_f[keep], feature[keep], s.coulomb_velocity)
+
+
+def measured_samples(experiment, processing: Processing | None = None) -> Samples:
+    """:func:`process` applied to an experiment's readings and measured torques (nominal kinematics)."""
+    r = experiment.result
+    return process(r.t, r.q_measured, experiment.tau_measured, experiment.truth.params, processing)
+
+
+def exact_samples(result, plant, decimation: int = 1, edge: float = 0.0) -> Samples:
+    """Ideal samples: the true plate state of a run and the plant's ẍ at each sample instant.
+
+    ẍ_k = plant.forward_dynamics(x_k, ẋ_k, τ_k) is the acceleration just after
+    t_k, when the held torque τ_k has started to act (no delay). The torques
+    are the commanded ones, without measurement noise.
+    """
+    keep = _keep(result.t, edge, decimation)
+    x, xd, tau = result.x[keep], result.xdot[keep], result.tau[keep]
+    return Samples(result.t[keep], x, xd, plant.forward_dynamics(x, xd, tau), tau)
