@@ -215,6 +215,126 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------------- identify
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _non_negative_float(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("expected a number > 0, got 0")
+    return value
+
+
+def _identify_config(args: argparse.Namespace):
+    """The StudyConfig of the ``identify`` options (checked before any work)."""
+    import dataclasses
+
+    from .closed_loop import Friction
+    from .identification import FULL, QUICK, Processing
+
+    base = QUICK if args.quick else FULL
+    changes = {k: v for k, v in (("harmonics", args.harmonics), ("frequency", args.frequency),
+                                 ("periods", args.periods), ("design_form", args.design), ("payload", args.payload),
+                                 ("torque_noise", args.torque_noise), ("seed", args.seed),
+                                 ("didim_iterations", args.didim_iterations)) if v is not None}
+    if args.quantization is not None:
+        changes["quantization"] = None if args.quantization == 0 else args.quantization
+    if args.viscous is not None or args.coulomb is not None:
+        omega = base.friction.coulomb_velocity if base.friction is not None else 0.01
+        friction = Friction(viscous=args.viscous or 0.0, coulomb=args.coulomb or 0.0, coulomb_velocity=omega)
+        changes["friction"] = friction
+        changes["processing"] = dataclasses.replace(base.processing, coulomb_velocity=omega)
+    if changes.get("friction", base.friction) is None:
+        changes["processing"] = Processing(coulomb_velocity=None)
+    return dataclasses.replace(base, **changes)
+
+
+def _identify_table(out: dict) -> str:
+    ia, ib = out["idim"], out["didim"]
+    names = ia["form_a_names"]
+    lines = [f"excitation: {out['excitation']['duration']:g} s, κ {out['excitation']['initial_condition_number']:.1f} "
+             f"-> {out['excitation']['condition_number']:.1f} ({out['excitation']['design_form']} regressor), "
+             f"peak {out['excitation']['peak_speed']:.2f} m/s, {out['excitation']['peak_acceleration'] / 9.81:.1f} G",
+             f"form (b): {out['base']['rank']} base parameters of {out['base']['parameters']}; max error / max |θ_b|: "
+             f"ideal data {ia['ideal']['form_b']['max_error_over_max_truth']:.1e}, realistic "
+             f"{ia['realistic']['form_b']['max_error_over_max_truth']:.2e} "
+             f"(κ {ia['realistic']['form_b']['condition_number']:.3g})",
+             "", f"{'form (a)':10s} {'truth*':>10s} {'IDIM dumbbell':>22s} {'DIDIM dumbbell':>22s} {'IDIM rod':>10s} "
+             f"{'DIDIM rod':>10s}"]
+    for i, n in enumerate(names):
+        a, d = ia["realistic"]["form_a_dumbbell"], ib["form_a_dumbbell"]
+        lines.append(f"{n:10s} {a['truth'][i]:10.5g} {a['theta'][i]:10.5g} ± {a['std'][i]:8.2g}  "
+                     f"{d['theta'][i]:10.5g} ± {d['std'][i]:8.2g} {ia['realistic']['form_a_rod']['theta'][i]:10.5g} "
+                     f"{ib['form_a_rod']['theta'][i]:10.5g}")
+    lines.append("* the dumbbell robot's (form (a) is exact for it); the rod robot has no form-(a) truth")
+    cv = out["cross_validation"]
+    lines.append("cross-validation, relative torque prediction error: " + ", ".join(
+        f"{k} {100 * v['relative']:.2f} %" for k, v in cv.items()))
+    pl = out["payload"]
+    lines.append(f"payload {pl['truth']:g} kg: form (b) known robot {pl['form_b_known_robot'][0]:.4f} ± "
+                 f"{pl['form_b_known_robot'][1]:.1g}, form (a) ΔMtot {pl['form_a_mtot_difference'][0]:.4f} ± "
+                 f"{pl['form_a_mtot_difference'][1]:.1g} kg")
+    pr = out["preload"]
+    lines.append(f"preload {pr['preload']:g} N·m: τ changes by {pr['torque_change_rms']:.2f} N·m rms, Jmᵀτ by "
+                 f"{pr['lhs_change_rms']:.1e} N, the estimates by at most {pr['form_a_max_change_over_std']:.2f} σ "
+                 f"(form a) and {pr['form_b_max_change_over_std']:.2f} σ (form b)")
+    return "\n".join(lines)
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    import json
+
+    config = _identify_config(args)  # raises the typed errors before any simulation
+    from .identification import run_identification
+    from .params import atomic_write_text
+
+    out = run_identification(config, progress=None if args.quiet else
+                             (lambda text: print(f"... {text}", file=sys.stderr, flush=True)))
+    out.pop("objects")
+    print(_identify_table(out))
+    if args.out:
+        atomic_write_text(args.out, json.dumps(out, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _add_identify(sub) -> None:
+    p = sub.add_parser(
+        "identify", help="identify the robot's dynamics from simulated encoder and torque records",
+        description="Excite the simulated R4 (closed-loop plant with friction) along an optimised Fourier "
+                    "trajectory, record encoder counts and noisy torques at 10 kHz, and identify the paper's "
+                    "(Mtot, Itot) and the closed-loop model's base parameters (IDIM-WLS, DIDIM), against the "
+                    "simulation's ground truth. Defaults: the full study (minutes); --quick: seconds, no friction.",
+        epilog="example: r4pin identify --quick --out ident.json")
+    p.add_argument("--quick", action="store_true", help="the seconds-long configuration (no friction; default: the "
+                   "full study)")
+    p.add_argument("--harmonics", type=_positive_int, help="Fourier harmonics K (default: 5, quick 3)")
+    p.add_argument("--frequency", type=_positive_float, help="fundamental [Hz] (default: 1, quick 4)")
+    p.add_argument("--periods", type=_positive_int, help="periods of the excitation (default: 2, quick 1)")
+    p.add_argument("--design", choices=("tree", "simplified"),
+                   help="regressor whose condition number the excitation minimises (default: tree, quick simplified)")
+    p.add_argument("--payload", type=_non_negative_float, help="payload of the payload experiment [kg] (0.1)")
+    p.add_argument("--viscous", type=_non_negative_float, help="viscous friction of every motor [N·m·s/rad] "
+                   "(default: 0.04-0.06 per motor, quick none)")
+    p.add_argument("--coulomb", type=_non_negative_float, help="Coulomb friction of every motor [N·m] "
+                   "(default: 0.25-0.35 per motor, quick none)")
+    p.add_argument("--torque-noise", type=_non_negative_float, help="torque measurement noise std [N·m] (0.05)")
+    p.add_argument("--quantization", type=int, metavar="COUNTS", help="encoder counts a turn, 0 = ideal (131072)")
+    p.add_argument("--didim-iterations", type=_positive_int, help="DIDIM Gauss-Newton steps (default: 3, quick 1)")
+    p.add_argument("--seed", type=int, help="seed of every random choice (1)")
+    p.add_argument("--out", help="write every number as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_identify)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="r4pin", description="Model, simulate and control the R4 parallel robot.")
     parser.add_argument("--version", action="store_true", help="print the r4pin version and exit")
@@ -293,6 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="result file to write (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    _add_identify(sub)
     return parser
 
 

@@ -63,7 +63,7 @@ def identification_part(out: Path, quick: bool, progress: bool) -> dict:
     from tqdm import tqdm
 
     cfg = QUICK if quick else FULL
-    bar = tqdm(total=7, desc="identification", disable=not progress)
+    bar = tqdm(total=9, desc="identification", disable=not progress)
     summary = run_identification(cfg, progress=lambda text: bar.update())
     objects = summary.pop("objects")
     objects["processing"] = cfg.processing

@@ -8,6 +8,8 @@ Three parts:
 2. Paper reproduction: Tables 4 and 5 beside simulation on both plants.
 3. Robustness: the dual-space-vs-PID improvement under encoder quantisation,
    noise, a one-sample delay and leg geometric errors.
+4. Identification (validation/identification_study.py): the robot's
+   parameters recovered from simulated encoder and torque records.
 
 Every number of report.md is in summary.json (schema: validation/README.md).
 ``--quick`` runs smaller variants of every part (used by the tests);
@@ -30,6 +32,7 @@ from r4pin.params import atomic_write_text
 
 from . import fidelity as F
 from . import plots
+from .identification_study import identification_part
 from .runs import CASES, RunSpec, run_all
 
 __all__ = ["generate", "check", "compare_summaries", "SCHEMA_VERSION", "DEFAULT_OUT"]
@@ -273,6 +276,9 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         robustness[name] = row
 
     figs = _reproduction_figures(out, quick, done)
+    t_ident = time.perf_counter()
+    ident = identification_part(out, quick, progress)  # section 4 (r4pin.identification)
+    t_ident = time.perf_counter() - t_ident
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -283,10 +289,12 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "reproduction": reproduction,
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
-        "figures": {**fid["figures"], **figs},
+        "figures": {**fid["figures"], **figs, "identification_cross_validation": ident["figure"]},
+        "identification": ident,
     }
     summary = _round(summary)
-    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "total_s": time.perf_counter() - started,
+    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "identification_s": t_ident,
+              "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 

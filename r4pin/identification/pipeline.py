@@ -72,6 +72,21 @@ class StudyConfig:
     workspace: Workspace = field(default_factory=Workspace)
 
     def __post_init__(self):
+        for name, low in (("harmonics", 2), ("periods", 1), ("design_iterations", 1), ("didim_iterations", 1),
+                          ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise InvalidParameterError(f"{name} must be a whole number >= {low}, got {v!r}", name)
+        q = self.quantization
+        if q is not None and (isinstance(q, bool) or not isinstance(q, (int, np.integer)) or q < 1):
+            raise InvalidParameterError(f"quantization must be a whole number of counts >= 1 or None, got {q!r}",
+                                        "quantization")
+        for name in ("frequency", "payload", "torque_noise", "preload"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0 or (
+                    name == "frequency" and v == 0):
+                raise InvalidParameterError(f"{name} must be a finite number {'> 0' if name == 'frequency' else '>= 0'}"
+                                            f", got {v!r}", name)
         if self.design_form not in ("tree", "simplified"):
             raise InvalidParameterError(f"design_form must be 'tree' or 'simplified', got {self.design_form!r}",
                                         "design_form")
@@ -93,7 +108,7 @@ class StudyConfig:
 #: Seconds-long variant (the quick report): a quarter-second excitation, no friction (the closed-loop
 #: plant's fast path), few iterations. A check that the code runs, not a study.
 QUICK = StudyConfig(harmonics=3, frequency=4.0, periods=1, design_form="simplified", design_iterations=5,
-                    didim_iterations=1, friction=None)
+                    didim_iterations=1, friction=None, processing=Processing(coulomb_velocity=None))
 #: The report's variant (a few minutes on two cores).
 FULL = StudyConfig()
 

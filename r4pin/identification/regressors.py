@@ -86,9 +86,9 @@ def _check_samples(samples: Samples) -> None:
             raise InvalidInputError(f"samples.{name} must be a finite ({n}, {width}) array, got shape {a.shape}")
 
 
-def _coulomb_feature(samples: Samples, coulomb_velocity: float):
+def _coulomb_feature(samples: Samples, coulomb_velocity: float, mode: str):
     """The processed Coulomb feature of ``samples`` (None if they have none); its ω_c must be the form's."""
-    if samples.coulomb is None:
+    if samples.coulomb is None or mode == "none":
         return None
     if samples.coulomb_velocity != coulomb_velocity:
         raise InvalidInputError(f"the samples' Coulomb feature was made with ω_c = {samples.coulomb_velocity} rad/s, "
@@ -178,7 +178,7 @@ class SimplifiedForm:
         if self.gravity:
             cols.append(-np.einsum("nij,ni->nj", jm, np.cos(q)))
         fric, _ = friction_columns(jm, np.einsum("nij,nj->ni", jm, xd), self.friction, self.coulomb_velocity,
-                                   _coulomb_feature(samples, self.coulomb_velocity))
+                                   _coulomb_feature(samples, self.coulomb_velocity, self.friction))
         return np.concatenate([np.stack(cols, axis=-1), fric], axis=-1)
 
     def lhs(self, samples: Samples) -> np.ndarray:
@@ -290,7 +290,7 @@ class TreeForm:
     def columns(self, samples: Samples) -> np.ndarray:
         """Y (N, 3, p) over all samples (one state at a time)."""
         _check_samples(samples)
-        feature = _coulomb_feature(samples, self.coulomb_velocity)
+        feature = _coulomb_feature(samples, self.coulomb_velocity, self.friction)
         features = [None] * len(samples.t) if feature is None else feature
         return np.array([self.sample_columns(x, v, a, c) for x, v, a, c in
                          zip(samples.x, samples.xdot, samples.xddot, features, strict=True)])
