@@ -250,3 +250,15 @@ def test_didim_converges_to_the_robot_from_a_wrong_start(params):
     first, last = np.abs(start - truth) / truth, np.abs(result.estimate.theta - truth) / truth
     assert np.all(last < 0.05 * first)  # a Gauss–Newton step per simulation: the error falls by > 20×
     assert result.torque_error[-1] < 0.05 * result.torque_error[0]
+
+
+def test_identify_command_checks_its_arguments_before_any_work(capsys):
+    from r4pin.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["identify", "--frequency", "-1"])
+    assert exc.value.code == 2
+    for argv, word in ((["--quick", "--seed", "-3"], "seed"), (["--quick", "--quantization", "-5"], "quantization")):
+        assert main(["identify", *argv]) == 1
+        err = capsys.readouterr().err
+        assert word in err and "Traceback" not in err and "designing" not in err  # refused before the first step
