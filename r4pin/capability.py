@@ -56,6 +56,7 @@ __all__ = [
     "capability_from_terms",
     "capability_field",
     "torque_bounds",
+    "model_params",
 ]
 
 #: Standard acceleration of gravity gₙ [m/s²] (3rd CGPM, 1901): the unit G of capability results.
@@ -339,7 +340,7 @@ def acceleration_capability(model, x=None, xdot=None, *, limits=None, failed=())
         SingularityError: x is out of reach or singular; InvalidParameterError:
         bad limits or failed.
     """
-    params = _params_of(model)
+    params = model_params(model)
     x = np.array(params.home, dtype=float) if x is None else as_points(x, 3, "x")
     xdot = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")
     if x.shape != (3,) or xdot.shape != (3,):
@@ -366,7 +367,7 @@ def capability_field(terms: TaskSpaceTerms, limits) -> CapabilityField:
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _params_of(model) -> R4Params:
+def model_params(model) -> R4Params:
     params = getattr(model, "params", None)
     if not callable(getattr(model, "task_space_terms", None)) or not isinstance(params, R4Params):
         raise InvalidInputError(f"model must have task_space_terms(x, xdot) and R4Params params (SimplifiedModel, "
