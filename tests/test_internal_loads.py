@@ -57,8 +57,9 @@ def test_joint_pid_internal_load_grows_at_ki_times_the_encoder_mismatch(params):
     load = internal_load(r4pin.simulate(rest, pid, r4pin.SimplifiedModel(plant_params), duration=0.6))
     keep = load.t >= 0.2
     slope = np.polyfit(load.t[keep], load.preload[keep], 1)[0]
-    # first-order argument: the neglected terms are O(|x − x_d|·|∂n/∂x|) ~ 1e-3 relative
-    assert slope == pytest.approx(pid.ki[0] * a, rel=1e-2)
+    # the plate rests within |x − x_d| ~ |δq|/|Jm| ~ 2e-5 m of x_d, where a differs from its value at x_d
+    # by second-order terms ~ (2e-5 m / 0.5 m)² (relative); the integral of a constant is exact
+    assert slope == pytest.approx(pid.ki[0] * a, rel=1e-6)
     assert abs(a) > 5e-5  # the mismatch is real (±0.2 mm arm errors: about 1e-4 rad)
     cart = internal_load(r4pin.simulate(rest, r4pin.CartesianPID(params), r4pin.SimplifiedModel(plant_params),
                                         duration=0.6))
