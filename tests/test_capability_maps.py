@@ -111,3 +111,35 @@ def test_invalid_statistics_inputs(model):
         capability_statistics(model, np.array([[0.0, 0.0, -2.0]]))
     with pytest.raises(r4pin.InvalidInputError, match="points"):
         capability_statistics(model, np.zeros((2, 2)))
+
+
+def test_cli_capability(tmp_path, capsys):
+    from r4pin.cli import main
+
+    out = tmp_path / "map.png"
+    assert main(["capability", "--model", "simplified", "--failed", "1", "--map", str(out), "--map-n", "7"]) == 0
+    text = capsys.readouterr().out
+    cap = acceleration_capability(r4pin.SimplifiedModel(r4pin.R4Params()), failed=1)
+    assert f"{cap.isotropic_g:7.2f} G" in text and "| motor 3 failed |" in text
+    assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--failed", "4"], "invalid choice"),
+    (["--x", "0", "0", "-1"], "cannot reach"),
+    (["--x", "0", "nan", "-0.5"], "finite"),
+    (["--limit", "-3"], "--limit"),
+    (["--itot", "0.01"], "--itot"),
+    (["--map", "/no/such/folder/m.png"], "does not exist"),
+    (["--map-n", "2"], "--map-n"),
+])
+def test_cli_capability_refuses_bad_arguments(capsys, argv, message):
+    from r4pin.cli import main
+
+    try:
+        code = main(["capability", *argv])
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    assert code in (1, 2)
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
