@@ -48,6 +48,13 @@ _LAZY = {
     "ConstraintDynamicsSolution": "closed_loop",
     "TreeState": "closed_loop",
     "ParallelogramModel": "parallelogram",
+    # acceleration capability, torque distribution, internal loads (issue 15)
+    "STANDARD_GRAVITY": "capability",
+    "Capability": "capability",
+    "acceleration_capability": "capability",
+    "Strategy": "distribution",
+    "distribute": "distribution",
+    "internal_load": "internal_loads",
 }
 
 
@@ -120,4 +127,11 @@ __all__ = [
     "metrics",
     "TrackingMetrics",
     "PAPER_SPIRAL_WINDOW",
+    # capability, distribution, internal loads
+    "STANDARD_GRAVITY",
+    "Capability",
+    "acceleration_capability",
+    "Strategy",
+    "distribute",
+    "internal_load",
 ]

@@ -39,6 +39,10 @@ def render(s: dict, timing: dict) -> str:
     add("")
     for line in _headlines(s):
         add(f"- {line}")
+    if "capability" in s:  # section 4 (issue 15)
+        from .capability_markdown import capability_headline
+
+        add(f"- {capability_headline(s['capability'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -223,6 +227,10 @@ def render(s: dict, timing: dict) -> str:
         "reading (seed 11), the torque computed at t_k applied one sample later, arm lengths of the plant off by "
         "(+0.2, −0.1, 0, +0.15) mm while the controller assumes the nominal ones.")
     add("")
+    if "capability" in s:  # section 4 (issue 15)
+        from .capability_markdown import render_capability
+
+        L += render_capability(s["capability"])
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"

@@ -273,6 +273,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         robustness[name] = row
 
     figs = _reproduction_figures(out, quick, done)
+    # --- section 4: acceleration capability, torque distribution, internal loads (issue 15)
+    from .capability_study import capability_part
+
+    t_cap_start = time.perf_counter()
+    capability = capability_part(out, quick, progress)
+    t_cap = time.perf_counter() - t_cap_start
+    # ---
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -283,11 +290,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "reproduction": reproduction,
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
-        "figures": {**fid["figures"], **figs},
+        "capability": capability,
+        "figures": {**fid["figures"], **figs, **capability["figures"]},
     }
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "total_s": time.perf_counter() - started,
-              "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
+              "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers,
+              "capability_s": t_cap}
     from .markdown import render
 
     # render what summary.json holds (sorted keys), so the report's row order is fixed too
