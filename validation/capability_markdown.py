@@ -11,8 +11,8 @@ def _f(v, d=1):
     return "—" if v is None else f"{v:.{d}f}"
 
 
-def _e(v):
-    return "—" if v is None else f"{v:.1e}"
+def _e(v, d=1):
+    return "—" if v is None else f"{v:.{d}e}"
 
 
 def capability_headline(c: dict) -> str:
@@ -152,8 +152,8 @@ def render_capability(c: dict, number: int = 4) -> list[str]:
             rest = r.get("rest", {})
             add(f"| {plant} ({r['duration']:g} s) | {name} | {_f(r['cycle']['peak_preload'], 3)} | "
                 f"{_f(r['cycle']['peak_tension'], 2)} | {_e(abs(rest['final_preload'])) if rest else '—'} | "
-                f"{_e(r['rest_slope']) if 'rest_slope' in r else '—'} | "
-                f"{_e(r['predicted_rest_slope']) if 'predicted_rest_slope' in r else ''} |")
+                f"{_e(r['rest_slope'], 3) if 'rest_slope' in r else '—'} | "
+                f"{_e(r['predicted_rest_slope'], 3) if 'predicted_rest_slope' in r else ''} |")
     add("")
     first = next(iter(il["plants"].values()))
     ds = first["dual-space"]
@@ -166,6 +166,13 @@ def render_capability(c: dict, number: int = 4) -> list[str]:
         f"feedforward's null part Kffa·nᵀ·J̇m·ẋ_d (peak {_f(ds['feedforward_peak'], 3)} N·m, RMS difference "
         f"from the measured λ {_f(ds['feedforward_rms_difference'], 3)} N·m): eq. (12)'s own internal load, "
         "not a fight.")
+    cl = il["plants"].get("closed-loop")
+    if cl and "rest" in cl["Cartesian PID"]:
+        add("")
+        add(f"On the closed-loop plant the Cartesian laws keep a constant "
+            f"{_e(abs(cl['Cartesian PID']['rest']['final_preload']))} N·m at rest: the gravity-holding torque, split "
+            "with the nominal H, whose null space differs from the plant's by the leg errors (a fixed offset, not a "
+            "build-up).")
     add("")
     x = il["parallelogram_crosscheck"]
     add(f"Cross-check: at {x['samples']} instants of the joint PID run, removing λ·n from the torque changes the "
