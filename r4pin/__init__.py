@@ -33,6 +33,7 @@ from .kinematics import (
     null_space,
     pseudo_inverse,
     solve_forward_kinematics,
+    workspace_status,
 )
 from .metrics import PAPER_SPIRAL_WINDOW, TrackingMetrics, metrics
 from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
@@ -49,6 +50,13 @@ _LAZY = {
     "Friction": "closed_loop",
     "ConstraintDynamicsSolution": "closed_loop",
     "ParallelogramModel": "parallelogram",
+    # acceleration capability, torque distribution, internal loads (issue 15)
+    "STANDARD_GRAVITY": "capability",
+    "Capability": "capability",
+    "acceleration_capability": "capability",
+    "Strategy": "distribution",
+    "distribute": "distribution",
+    "internal_load": "internal_loads",
 }
 
 
@@ -92,6 +100,7 @@ __all__ = [
     "pseudo_inverse",
     "null_space",
     "elbow_positions",
+    "workspace_status",
     # dynamics
     "Plant",
     "TaskSpaceModel",
@@ -124,4 +133,11 @@ __all__ = [
     "metrics",
     "TrackingMetrics",
     "PAPER_SPIRAL_WINDOW",
+    # capability, distribution, internal loads
+    "STANDARD_GRAVITY",
+    "Capability",
+    "acceleration_capability",
+    "Strategy",
+    "distribute",
+    "internal_load",
 ]

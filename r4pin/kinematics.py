@@ -45,6 +45,7 @@ __all__ = [
     "pseudo_inverse",
     "elbow_positions",
     "null_space",
+    "workspace_status",
     "SERIAL_SINGULARITY_TOLERANCE",
     "PARALLEL_SINGULARITY_TOLERANCE",
 ]
@@ -67,6 +68,18 @@ def inverse_kinematics(x, params: R4Params) -> np.ndarray:
     """
     x = as_points(x, 3, "x")
     return Legs(params).evaluate(x, level=legs.IK)[..., legs.Q].copy()
+
+
+def workspace_status(x, params: R4Params) -> np.ndarray:
+    """Whether the robot can be at plate positions x [m] (..., 3): an int array (...,) of r4pin.legs
+    statuses, legs.OK (0) where IK succeeds in r4pin's assembly and Jm is neither serially nor
+    parallel-singular, else why not (UNREACHABLE, MIRRORED, SERIAL, PARALLEL). Never raises for a
+    point outside the workspace (compare :func:`inverse_jacobian`, which does)."""
+    x = as_points(x, 3, "x")
+    flat = np.ascontiguousarray(x).reshape(-1, 3)
+    out = np.empty(len(flat), dtype=np.int64)
+    _workspace(leg_table(params), flat, INVERSE_LIMIT, out)
+    return out.reshape(x.shape[:-1])
 
 
 def elbow_positions(q, params: R4Params) -> np.ndarray:
@@ -263,6 +276,18 @@ def _per_jacobian(jm, limit, what, out):
 def _parallel_measures(jm, limit):
     """(first index whose JmᵀJm fails the inverse test or −1, its measure) for Jm (N, 4, 3)."""
     return _per_jacobian(jm, limit, CHECK, np.empty((0, 3, N_LEGS)))
+
+
+@njit(cache=True)
+def _workspace(table, x, limit, out):
+    work = np.empty((4, legs.OUT_COLUMNS))
+    for n in range(x.shape[0]):
+        status, _ = legs.point(table, x[n, 0], x[n, 1], x[n, 2], 0.0, 0.0, 0.0, legs.JACOBIAN, work)
+        if status == legs.OK:
+            a, b, c, d, e, f = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
+            ok, _, _ = _sym3.inv_sym3(a, b, c, d, e, f, limit)
+            status = legs.OK if ok else legs.PARALLEL
+        out[n] = status
 
 
 @njit(cache=True)

@@ -108,3 +108,17 @@ def test_statuses_become_typed_errors(params):
     assert info.value.shortfall > 0
     with pytest.raises(r4pin.UnreachableError, match=r"sample \(1,\)"):
         robot.evaluate(np.array([params.home, [0.6, 0.0, -0.5]]), level=legs.IK)
+
+
+def test_workspace_status_is_what_the_raising_functions_say(params, rng):
+    """workspace_status (no exceptions, a status per point) against inverse_jacobian point by point."""
+    box = np.column_stack([rng.uniform(-0.6, 0.6, (400, 2)), rng.uniform(-0.9, 0.2, 400)])
+    status = r4pin.workspace_status(box, params)
+    assert status.shape == (400,) and (status == legs.OK).sum() > 50 and (status != legs.OK).sum() > 50
+    for x, s in zip(box, status, strict=True):
+        try:
+            r4pin.inverse_jacobian(x, params)
+            fine = True
+        except (r4pin.UnreachableError, r4pin.SingularityError):
+            fine = False
+        assert fine == (s == legs.OK)

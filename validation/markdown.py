@@ -39,6 +39,10 @@ def render(s: dict, timing: dict) -> str:
     add("")
     for line in _headlines(s):
         add(f"- {line}")
+    if "capability" in s:  # section 4 (issue 15)
+        from .capability_markdown import capability_headline
+
+        add(f"- {capability_headline(s['capability'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -223,7 +227,11 @@ def render(s: dict, timing: dict) -> str:
         "reading (seed 11), the torque computed at t_k applied one sample later, arm lengths of the plant off by "
         "(+0.2, −0.1, 0, +0.15) mm while the controller assumes the nominal ones.")
     add("")
-    if "identification" in s:
+    if "capability" in s:  # section 4
+        from .capability_markdown import render_capability
+
+        L += render_capability(s["capability"], number=4)
+    if "identification" in s:  # section 5
         L.extend(_identification(s))
     add("## Reproducing")
     add("")
@@ -384,7 +392,7 @@ def _identification(s) -> list[str]:
     ia, di = d["idim"], d["didim"]
     fr = cfg["friction"]
     proc = cfg["processing"]
-    L = ["## 4. Identifying the robot from its encoders and motor torques", ""]
+    L = ["## 5. Identifying the robot from its encoders and motor torques", ""]
     add = L.append
     friction = ("no friction" if fr is None else
                 f"motor friction b = {', '.join(f'{v:g}' for v in fr['viscous'])} N·m·s/rad and τ_c = "
@@ -405,7 +413,7 @@ def _identification(s) -> list[str]:
         f"coordinates: {base['rank']} base parameters of {base['parameters']} (QR with column pivoting, κ "
         f"{base['condition_number_random_states']:.0f} over random states).")
     add("")
-    add("### 4.1 Form (a): Mtot, Itot, gravity, friction")
+    add("### 5.1 Form (a): Mtot, Itot, gravity, friction")
     add("")
     add("Form (a) is exact for dumbbell forearms, so its ground truth is that robot's (Table 2's mass split); for the "
         "rod robot it is an approximation whose best values depend on the motion (section 1.4).")
@@ -427,7 +435,7 @@ def _identification(s) -> list[str]:
         "± one standard deviation from the weighted least squares (residuals taken as independent, which filtered "
         "data are not: read them as lower bounds).")
     add("")
-    add("### 4.2 Form (b): the closed-loop model's base parameters")
+    add("### 5.2 Form (b): the closed-loop model's base parameters")
     add("")
     b_ideal, b_real = ia["ideal"]["form_b"], ia["realistic"]["form_b"]
     add(f"Ideal data: largest error {b_ideal['max_error_over_max_truth']:.1e} of the largest base parameter "
@@ -443,7 +451,7 @@ def _identification(s) -> list[str]:
         add(f"| {base['combinations'][i]} | {truth[i]:.4g} | {_pm(b_real['theta'][i], b_real['std'][i])} | "
             f"{err:.1f} |")
     add("")
-    add("### 4.3 Cross-validation, payload, internal load")
+    add("### 5.3 Cross-validation, payload, internal load")
     add("")
     cv = d["cross_validation"]
     labels = {"form_b": "form (b), IDIM", "form_a_idim": "form (a), IDIM (rod)",
@@ -471,7 +479,7 @@ def _identification(s) -> list[str]:
     add("")
     sp = d.get("spiral")
     if sp:
-        add("### 4.4 The identified feedforward on the spiral")
+        add("### 5.4 The identified feedforward on the spiral")
         add("")
         add("Closed-loop plant (no friction, as in section 2), spiral, X axis, t ∈ [10.46, 10.64] s.")
         add("")

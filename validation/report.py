@@ -276,6 +276,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         robustness[name] = row
 
     figs = _reproduction_figures(out, quick, done)
+    # --- section 4: acceleration capability, torque distribution, internal loads (issue 15)
+    from .capability_study import capability_part
+
+    t_cap_start = time.perf_counter()
+    capability = capability_part(out, quick, progress)
+    t_cap = time.perf_counter() - t_cap_start
+    # ---
     t_ident = time.perf_counter()
     ident = identification_part(out, quick, progress)  # section 4 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
@@ -289,11 +296,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "reproduction": reproduction,
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
-        "figures": {**fid["figures"], **figs, "identification_cross_validation": ident["figure"]},
+        "figures": {**fid["figures"], **figs, **capability["figures"],
+                    "identification_cross_validation": ident["figure"]},
+        "capability": capability,
         "identification": ident,
     }
     summary = _round(summary)
-    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "identification_s": t_ident,
+    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
               "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
