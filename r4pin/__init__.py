@@ -11,6 +11,7 @@ the two case-study trajectories of "Dual-space control of the R4"
 
 from importlib.metadata import PackageNotFoundError, version
 
+from . import _numba_cache  # noqa: F401  (first: numba's cache folder for r4pin's kernels, see the module)
 from .control import CartesianPID, ComputedTorque, Controller, DualSpace, JointPID
 from .errors import (
     InvalidInputError,
@@ -38,7 +39,7 @@ from .kinematics import (
 from .metrics import PAPER_SPIRAL_WINDOW, TrackingMetrics, metrics
 from .params import N_LEGS, PAPER_ITOT, PAPER_MTOT, R4Params
 from .plant import Plant, SlowPathWarning, TaskSpaceModel
-from .results import SimulationMetadata, SimulationOptions, SimulationResult
+from .results import ActuatorFailure, SimulationMetadata, SimulationOptions, SimulationResult
 from .simplified import SimplifiedModel, TaskSpaceTerms
 from .simulation import check_trajectory, simulate
 from .trajectories import G, PickAndPlace, QuinticMove, Spiral, Trajectory, TrajectorySample
@@ -127,6 +128,7 @@ __all__ = [
     # simulation and results
     "simulate",
     "check_trajectory",
+    "ActuatorFailure",
     "SimulationOptions",
     "SimulationMetadata",
     "SimulationResult",

@@ -109,7 +109,7 @@ class Strategy:
             raise InvalidParameterError(f"kind must be one of {[k.name for k in DistributionKind]}, "
                                         f"got {self.kind!r}", "kind") from exc
         object.__setattr__(self, "kind", kind)
-        lower = _per_motor(self.preload_min, "preload_min")
+        lower = per_motor(self.preload_min, "preload_min")
         if kind != DistributionKind.PRELOAD and np.any(lower):
             raise InvalidParameterError("preload_min applies to the PRELOAD strategy only", "preload_min")
         object.__setattr__(self, "preload_min", tuple(lower.tolist()) if np.ndim(self.preload_min) else
@@ -138,7 +138,7 @@ class Strategy:
     @property
     def lower(self) -> np.ndarray:
         """(4,) τmin [N·m]."""
-        return _per_motor(self.preload_min, "preload_min")
+        return per_motor(self.preload_min, "preload_min")
 
 
 @dataclass(frozen=True)
@@ -191,7 +191,7 @@ def distribute(strategy: Strategy, jm, force, limits, *, previous: float | None 
     force = as_points(force, 3, "force")
     if force.shape != (3,):
         raise InvalidInputError(f"force must have shape (3,), got {force.shape}")
-    upper = _per_motor(limits, "limits")
+    upper = per_motor(limits, "limits")
     if np.count_nonzero(upper) < 3:
         raise InvalidParameterError(f"limits: at least 3 motors need a bound > 0, got {upper.tolist()}", "limits")
     lower = strategy.lower
@@ -215,7 +215,8 @@ def distribute(strategy: Strategy, jm, force, limits, *, previous: float | None 
     return result
 
 
-def _per_motor(value, name: str) -> np.ndarray:
+def per_motor(value, name: str) -> np.ndarray:
+    """(4,) non-negative finite bounds from one number or four; InvalidParameterError naming ``name``."""
     try:
         arr = None if isinstance(value, bool) else np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -22,10 +22,40 @@ import numpy as np
 from .errors import InvalidParameterError, ModelFileError, R4Error
 from .params import N_LEGS, R4Params, atomic_write_bytes
 
-__all__ = ["SimulationOptions", "SimulationMetadata", "SimulationResult"]
+__all__ = ["ActuatorFailure", "SimulationOptions", "SimulationMetadata", "SimulationResult", "FAILURE_MODES"]
+
+#: How a failed motor behaves: it gives no torque (its arm swings free, its inertia stays), or it stays stuck at
+#: the torque it gave when it failed.
+FAILURE_MODES = ("free", "stuck")
 
 _FORMAT = "r4pin.SimulationResult/1"
 _ARRAYS = {"t": None, "x_desired": 3, "x": 3, "xdot": 3, "q_measured": N_LEGS, "tau": N_LEGS}
+
+
+@dataclass(frozen=True)
+class ActuatorFailure:
+    """Motor ``motor`` (0–3) fails at ``time`` [s]: from the first sample instant t_k ≥ time on, whatever
+    the controller commands, it gives zero torque (``mode="free"``: free-swinging, its rotor and arm still
+    move) or the torque it was giving when it failed (``"stuck"``). Its encoder keeps reading."""
+
+    motor: int
+    time: float
+    mode: str = "free"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.motor, bool) or not _is_int(self.motor) or not 0 <= self.motor <= 3:
+            raise InvalidParameterError(f"failure motor must be 0, 1, 2 or 3, got {self.motor!r}", "motor")
+        t = self.time
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t >= 0):
+            raise InvalidParameterError(f"failure time must be a finite number >= 0 [s], got {t!r}", "time")
+        if self.mode not in FAILURE_MODES:
+            raise InvalidParameterError(f"failure mode must be one of {FAILURE_MODES}, got {self.mode!r}", "mode")
+        object.__setattr__(self, "motor", int(self.motor))
+        object.__setattr__(self, "time", float(t))
+
+    def first_sample(self, sample_time: float) -> int:
+        """The first sample k whose interval [t_k, t_k+1) the failure affects: t_k ≥ time."""
+        return int(math.ceil(self.time / sample_time - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -43,6 +73,7 @@ class SimulationOptions:
             zero torque over the first sample.
         seed: seed of the noise generator (numpy ``default_rng``); drawn and
             recorded by the simulator when noise is on and none is given.
+        failure: an :class:`ActuatorFailure` of the plant's motors, or None.
     """
 
     duration: float
@@ -52,6 +83,7 @@ class SimulationOptions:
     noise_std: float = 0.0
     delay: bool = False
     seed: int | None = None
+    failure: ActuatorFailure | None = None
 
     def __post_init__(self) -> None:
         def bad(name, message):
@@ -74,6 +106,10 @@ class SimulationOptions:
             bad("delay", "must be True or False")
         if self.seed is not None and (not _is_int(self.seed) or self.seed < 0):
             bad("seed", "must be a whole number >= 0, or None")
+        if isinstance(self.failure, dict):  # as to_dict wrote it
+            object.__setattr__(self, "failure", ActuatorFailure(**self.failure))
+        if self.failure is not None and not isinstance(self.failure, ActuatorFailure):
+            bad("failure", "must be an ActuatorFailure or None")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

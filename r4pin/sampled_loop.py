@@ -7,7 +7,8 @@ Every sample k of a run does, in this order (docs/model.md §3):
 2. **control**: Γ_k = law(t_k, q_m,k, reference_k);
 3. **apply**: Γ_k saturated at ±Γmax motor by motor, the sample (x, ẋ, Γ)
    recorded, and the torque held over [t_k, t_k+1) chosen: Γ_k, or Γ_{k−1}
-   with the one-sample delay (:func:`apply`);
+   with the one-sample delay, and for a failed motor zero or its stuck
+   torque (:func:`apply`);
 4. **step**: the plant integrated over Ts with that torque held.
 
 :func:`r4pin.simulate` runs these steps for a whole run in one compiled
@@ -34,9 +35,13 @@ __all__ = ["read_encoders", "apply", "run", "CARRY_SIZE", "X", "V", "HELD", "APP
 
 # ---------------------------------------------------------------- the carried state
 #: [0:3] plate position x [m], [3:6] velocity ẋ [m/s], [6:10] the last commanded (saturated) torque,
-#: [10:14] the torque held over the current interval [N·m], [14] (sample, motor) pairs saturated so far
+#: [10:14] the torque the motors give over the current interval [N·m], [14] (sample, motor) pairs saturated
+#: so far; an actuator failure (r4pin.ActuatorFailure): [15] its motor (−1: none), [16] its first sample,
+#: [17] its mode (FREE, STUCK), [18] the stuck torque [N·m]
 X, V, HELD, APPLIED, SATURATED = 0, 3, 6, 10, 14
-CARRY_SIZE = 15
+FAILED_MOTOR, FAILED_FROM, FAILED_MODE, STUCK = 15, 16, 17, 18
+CARRY_SIZE = 19
+FREE, STUCK_MODE = 1, 2
 
 #: Where a compiled run stopped early (the ``fail`` array's first entry)
 READ_FAILED, CONTROL_FAILED, TORQUE_NONFINITE, STEP_FAILED, STATE_NONFINITE = 1, 2, 3, 4, 5
@@ -65,8 +70,9 @@ def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
 
 @njit(cache=True)
 def apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
-    """Saturate Γ_k (4,) at ±limit motor by motor, record sample k, and set the torque held over the next
-    interval (carry[APPLIED]); False if Γ_k is not finite (nothing is then recorded)."""
+    """Saturate Γ_k (4,) at ±limit motor by motor, record sample k, and set the torque the motors give over
+    the next interval (carry[APPLIED]: Γ_k, Γ_{k−1} with the delay, a failed motor's own); False if Γ_k is not
+    finite (nothing is then recorded)."""
     for i in range(4):
         if not math.isfinite(tau[i]):
             return False
@@ -82,24 +88,29 @@ def apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
     for j in range(3):
         out_x[k, j] = carry[X + j]
         out_v[k, j] = carry[V + j]
+    motor = int(carry[FAILED_MOTOR])
+    if motor >= 0 and k == int(carry[FAILED_FROM]):
+        carry[STUCK] = carry[APPLIED + motor]  # what it gave when it failed
     for i in range(4):
         carry[APPLIED + i] = carry[HELD + i] if delay else out_tau[k, i]
         carry[HELD + i] = out_tau[k, i]
+    if motor >= 0 and k >= int(carry[FAILED_FROM]):
+        carry[APPLIED + motor] = 0.0 if carry[FAILED_MODE] == FREE else carry[STUCK]
     return True
 
 
 @njit(cache=True)
-def control(ck, q, xd, vd, ad):
-    """One sample of a built-in law: (status, leg, side, x_m (3 numbers), Γ (4,))."""
+def control(ck, t, q, xd, vd, ad):
+    """One sample of a built-in law at t [s]: (status, leg, side, x_m (3 numbers), Γ (4,))."""
     if ck.kind == DUAL_SPACE:
-        return dual_space.law(ck.table, ck.gains, ck.state, q, xd, vd, ad)
+        return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad)
     if ck.kind == JOINT_PID:
-        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, q, xd, vd, ad)
+        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad)
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
     m = ck.model
     if ck.kind == CT_SIMPLIFIED:
-        return computed_torque.law_simplified(ck.table, ck.gains, ck.state, q, xd, ad, m.table, m.mtot, m.itot)
-    return computed_torque.law_tree(ck.table, ck.gains, ck.state, q, xd, ad, m.table, m.parameters, m.index,
+        return computed_torque.law_simplified(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.mtot, m.itot)
+    return computed_torque.law_tree(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.parameters, m.index,
                                     m.friction)
 
 
@@ -124,15 +135,15 @@ def plant_step(pk, carry, h, substeps, work, rk):
 
 
 @njit(cache=True)
-def run(ck, pk, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substeps, start, stop, last, carry,
-        out_x, out_v, out_tau, out_q, fail):
+def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substeps, start, stop, last,
+        carry, out_x, out_v, out_tau, out_q, fail):
     """Samples start … stop − 1 of a run whose last sample is ``last``, all four steps compiled.
 
     ``ck``, ``pk``: the controller's and the plant's kernels (r4pin.control.base.ControllerKernel,
-    r4pin.plant.PlantKernel); references (N, 3); ``noise`` (N, 4) or (0, 4); ``step`` the encoder
-    count [rad] (0: ideal); ``carry`` the state between samples (layout above); out_* (N, ·) the
-    record. Returns the next sample to run; if it is below ``stop`` and ``fail[0]`` is set, the run
-    stopped there (fail = [stage, status, leg, side, x0, x1, x2]).
+    r4pin.plant.PlantKernel); the sample instants ``times`` (N,) [s] and the references (N, 3);
+    ``noise`` (N, 4) or (0, 4); ``step`` the encoder count [rad] (0: ideal); ``carry`` the state
+    between samples (layout above); out_* (N, ·) the record. Returns the next sample to run; if it
+    is below ``stop`` and ``fail[0]`` is set, the run stopped there (fail = [stage, status, leg, side, x0, x1, x2]).
     """
     work = np.empty((4, legs.OUT_COLUMNS))
     rk = np.empty(30)
@@ -141,7 +152,7 @@ def run(ck, pk, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substep
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, out_q[k], ref_pos[k], ref_vel[k], ref_acc[k])
+        status, i, side, x0, x1, x2, tau = control(ck, times[k], out_q[k], ref_pos[k], ref_vel[k], ref_acc[k])
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k

@@ -26,7 +26,7 @@ from .kinematics import _parallel_measures
 from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, R4Params
 from .plant import stepper_for
-from .results import SimulationMetadata, SimulationOptions, SimulationResult
+from .results import ActuatorFailure, SimulationMetadata, SimulationOptions, SimulationResult
 from .trajectories import TrajectorySample
 
 __all__ = ["simulate", "check_trajectory"]
@@ -45,6 +45,7 @@ def simulate(
     noise: float = 0.0,
     delay: bool = False,
     seed: int | None = None,
+    failure: ActuatorFailure | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on ``plant`` along ``trajectory``, sampled at the controller's Ts.
@@ -76,6 +77,9 @@ def simulate(
         delay: one-sample computation delay (zero torque over the first sample).
         seed: seed of the noise generator; with noise on and no seed, one is
             drawn and recorded in the result's metadata.
+        failure: an :class:`r4pin.ActuatorFailure`: a plant motor that stops
+            giving torque (or sticks) from a given time on. The record's
+            ``tau`` stays what the controller commanded (saturated).
         progress: called with the number of samples done since its last call.
 
     Returns:
@@ -107,7 +111,7 @@ def simulate(
     ts = controller.sample_time
     options = SimulationOptions(
         duration=float(trajectory.duration) if duration is None else duration, sample_time=ts, substeps=substeps,
-        quantization=quantization, noise_std=noise, delay=delay, seed=seed)
+        quantization=quantization, noise_std=noise, delay=delay, seed=seed, failure=failure)
     n = int(round(options.duration / ts))
     times = np.arange(n + 1) * ts
     ref = trajectory.sample(times)
@@ -130,6 +134,10 @@ def simulate(
         noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS))
     run = _Run(n, ref_pos, noise_rows, options, float(plant.params.torque_limit), Legs(plant.params))
     run.carry[sl.X:sl.X + 3] = ref_pos[0]  # the plate starts at rest on the reference
+    if options.failure is not None:
+        f = options.failure
+        run.carry[[sl.FAILED_MOTOR, sl.FAILED_FROM, sl.FAILED_MODE]] = (
+            f.motor, f.first_sample(ts), sl.FREE if f.mode == "free" else sl.STUCK_MODE)
     controller.reset()
     prepare = getattr(controller, "prepare", None)
     if callable(prepare):  # the optional hook: reference-side precomputation, vectorised
@@ -140,7 +148,7 @@ def simulate(
     pk = make_pk() if ck is not None and callable(make_pk) else None
     try:
         if pk is not None:  # the whole run compiled (r4pin.sampled_loop.run), in chunks for progress
-            run.compiled(ck, pk, ref_pos, ref_vel, ref_acc, h, progress, controller)
+            run.compiled(ck, pk, times, ref_pos, ref_vel, ref_acc, h, progress, controller)
         else:
             run.python(controller, stepper_for(plant, h, options.substeps), times, ref_pos, ref_vel, ref_acc,
                        progress)
@@ -163,14 +171,15 @@ class _Run:
         self.x, self.v = np.empty((n + 1, 3)), np.empty((n + 1, 3))
         self.tau, self.q = np.empty((n + 1, N_LEGS)), np.empty((n + 1, N_LEGS))
         self.carry = np.zeros(sl.CARRY_SIZE)
+        self.carry[sl.FAILED_MOTOR] = -1.0
         self.done = 0  # samples recorded
 
-    def compiled(self, ck, pk, ref_pos, ref_vel, ref_acc, h: float, progress, controller) -> None:
+    def compiled(self, ck, pk, times, ref_pos, ref_vel, ref_acc, h: float, progress, controller) -> None:
         fail = np.zeros(sl.FAIL_SIZE)
         k = 0
         while k <= self.n:
             stop = min(k + _PROGRESS_EVERY, self.n + 1)
-            nxt = sl.run(ck, pk, ref_pos, ref_vel, ref_acc, self.noise, self.step, self.limit, self.delay, h,
+            nxt = sl.run(ck, pk, times, ref_pos, ref_vel, ref_acc, self.noise, self.step, self.limit, self.delay, h,
                          self.substeps, k, stop, self.n, self.carry, self.x, self.v, self.tau, self.q, fail)
             self.done = nxt
             if progress is not None:

@@ -231,6 +231,10 @@ def render(s: dict, timing: dict) -> str:
         from .capability_markdown import render_capability
 
         L += render_capability(s["capability"], number=4)
+    if "failure" in s:  # section 4.6
+        from .failure_study import render_failure
+
+        L += render_failure(s["failure"])
     if "identification" in s:  # section 5
         L.extend(_identification(s))
     add("## Reproducing")

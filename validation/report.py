@@ -276,15 +276,16 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         robustness[name] = row
 
     figs = _reproduction_figures(out, quick, done)
-    # --- section 4: acceleration capability, torque distribution, internal loads (issue 15)
+    # section 4: acceleration capability, torque distribution, internal loads, a motor failing
     from .capability_study import capability_part
+    from .failure_study import failure_part
 
     t_cap_start = time.perf_counter()
     capability = capability_part(out, quick, progress)
+    failure = failure_part(quick)
     t_cap = time.perf_counter() - t_cap_start
-    # ---
     t_ident = time.perf_counter()
-    ident = identification_part(out, quick, progress)  # section 4 (r4pin.identification)
+    ident = identification_part(out, quick, progress)  # section 5 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
     summary = {
         "schema": SCHEMA_VERSION,
@@ -299,6 +300,7 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "figures": {**fid["figures"], **figs, **capability["figures"],
                     "identification_cross_validation": ident["figure"]},
         "capability": capability,
+        "failure": failure,
         "identification": ident,
     }
     summary = _round(summary)

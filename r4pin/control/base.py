@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import _sym3, legs
+from .. import _sym3, distribution_kernels, legs
 from ..errors import InvalidParameterError, SingularityError
 from ..legs import INVERSE_LIMIT, Legs
 from ..params import R4Params
@@ -118,20 +118,55 @@ class Controller(ABC):
         sample_time: Ts [s]; default ``params.sample_time`` (0.1 ms).
         preload: constant internal preload [N·m] added along the null space
             of Jmᵀ(x_m) by :meth:`distribute` (0: minimum-norm torques Hᵀ·f).
+        distribution: how the Cartesian laws split their plate force over the
+            four motors (an :class:`r4pin.distribution.Strategy`); default the
+            paper's minimum 2-norm split τ = Hᵀ·f (+ ``preload``).
+        limits: the torque bounds [N·m] the strategy works within, one number
+            or four (default ``params.torque_limit``); the simulator still
+            saturates at ±Γmax.
+        failed_motor, detection_time: the law reconfigured for the three other
+            motors: from ``detection_time`` [s] on, motor ``failed_motor`` (0–3)
+            gets zero torque and the others produce the plate force alone.
     """
 
-    def __init__(self, params: R4Params | None = None, *, sample_time: float | None = None, preload: float = 0.0):
+    def __init__(self, params: R4Params | None = None, *, sample_time: float | None = None, preload: float = 0.0,
+                 distribution=None, limits=None, failed_motor: int | None = None, detection_time: float = 0.0):
+        from ..distribution import DistributionKind, Strategy, per_motor
+
         self.params = params if params is not None else R4Params()
         ts = self.params.sample_time if sample_time is None else sample_time
         if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and 0 < ts <= 0.01):
             raise InvalidParameterError(f"sample_time must be a number in (0, 0.01] s, got {ts!r}", "sample_time")
         if isinstance(preload, bool) or not isinstance(preload, (int, float)) or not math.isfinite(preload):
             raise InvalidParameterError(f"preload must be a finite number [N·m], got {preload!r}", "preload")
+        strategy = Strategy.min_2_norm() if distribution is None else distribution
+        if not isinstance(strategy, Strategy):
+            raise InvalidParameterError(f"distribution must be an r4pin.distribution.Strategy or None, got "
+                                        f"{distribution!r}", "distribution")
+        if preload and strategy.kind != DistributionKind.MIN_2_NORM:
+            raise InvalidParameterError(f"preload applies to the minimum 2-norm split; the {strategy.kind.name} "
+                                        "strategy takes its own (Strategy.preload(..., reference))", "preload")
+        bounds = per_motor(self.params.torque_limit if limits is None else limits, "limits")
+        if np.any(strategy.lower > bounds):
+            raise InvalidParameterError(f"the strategy's preload_min {strategy.lower.tolist()} exceeds the limits "
+                                        f"{bounds.tolist()} N·m", "limits")
+        if failed_motor is not None and (isinstance(failed_motor, bool) or failed_motor not in range(4)):
+            raise InvalidParameterError(f"failed_motor must be 0, 1, 2, 3 or None, got {failed_motor!r}",
+                                        "failed_motor")
+        if isinstance(detection_time, bool) or not isinstance(detection_time, (int, float)) or not math.isfinite(
+                detection_time):
+            raise InvalidParameterError(f"detection_time must be a finite number [s], got {detection_time!r}",
+                                        "detection_time")
         self.sample_time = float(ts)
         self.preload = float(preload)
+        self.distribution = strategy
+        self.limits = bounds
+        self.failed_motor = failed_motor
+        self.detection_time = float(detection_time)
         self._legs = Legs(self.params)
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
+        self.state[S.LAMBDA] = math.nan
 
     def reset(self) -> None:
         """Forget the state of the previous run (estimates, integrals, previous errors).
@@ -139,6 +174,7 @@ class Controller(ABC):
         Subclasses that keep state of their own extend this and call ``super().reset()``.
         """
         self.state[:] = 0.0
+        self.state[S.LAMBDA] = math.nan
 
     def prepare(self, times: np.ndarray, reference: TrajectorySample) -> None:
         """Optional hook, called by :func:`r4pin.simulate` after :meth:`reset` and before the
@@ -169,7 +205,29 @@ class Controller(ABC):
 
     def gains(self) -> dict[str, float]:
         """The controller's gains by name, in SI units (for result metadata)."""
-        return {"preload": self.preload}
+        return {"preload": self.preload, **self._distribution_description()}
+
+    def _distribution_description(self) -> dict[str, float]:
+        """The distribution settings that differ from the paper's, by name (for gains())."""
+        out = {}
+        s = self.distribution
+        if s.kind != 0:
+            out["distribution"] = float(int(s.kind))
+            out["preload_reference"] = s.preload_reference
+            out.update({f"preload_min{i}": v for i, v in enumerate(s.lower.tolist()) if v})
+        if np.any(self.limits != self.params.torque_limit):
+            out.update({f"limit{i}": v for i, v in enumerate(self.limits.tolist())})
+        if self.failed_motor is not None:
+            out["failed_motor"] = float(self.failed_motor)
+            out["detection_time"] = self.detection_time
+        return out
+
+    def distribution_gains(self) -> tuple:
+        """The distribution block the compiled laws read (after their own gains): strategy kind, λ_ref,
+        bounds (4), τmin (4), failed motor (−1: none), detection time [s]."""
+        s = self.distribution
+        return (float(int(s.kind)), s.preload_reference, *self.limits.tolist(), *s.lower.tolist(),
+                -1.0 if self.failed_motor is None else float(self.failed_motor), self.detection_time)
 
     def kernel(self) -> ControllerKernel | None:
         """The law as a compiled run takes it, or None (the default: simulate calls :meth:`compute`).
@@ -211,12 +269,21 @@ class Controller(ABC):
         return JointReference(out[:, legs.Q].copy(), out[:, legs.QD].copy(),
                               jm @ np.asarray(reference.acceleration, dtype=float) + out[:, legs.JD], jm)
 
-    def distribute(self, force, estimate: PlateEstimate) -> np.ndarray:
-        """Γ = Hᵀ·f (minimum norm, eq. 5) + preload·n, n spanning null(Jmᵀ) at x_m."""
+    def distribute(self, force, estimate: PlateEstimate, t: float = 0.0) -> np.ndarray:
+        """The motor torques that produce the plate force ``force`` [N] at x_m, by the controller's
+        distribution (default Γ = Hᵀ·f, eq. 5, + preload·n, n spanning null(Jmᵀ)); the compiled laws'
+        own split (:func:`distribute`), so the previous sample's λ is kept in :attr:`state`."""
         f = np.asarray(force, dtype=float)
-        tau = estimate.h.T @ f
-        if self.preload:
-            tau = tau + self.preload * np.array(_sym3.null_vector(np.ascontiguousarray(estimate.jm)))
+        jm = np.ascontiguousarray(estimate.jm)
+        a, b, c, d, e, g = _sym3.normal_matrix(jm)
+        ok, ninv, measure = _sym3.inv_sym3(a, b, c, d, e, g, INVERSE_LIMIT)
+        if not ok:
+            legs.raise_parallel(measure)
+        work = np.zeros((4, legs.OUT_COLUMNS))
+        work[:, legs.JX:legs.JZ + 1] = jm
+        tau = np.empty(4)
+        distribute(work, ninv, f[0], f[1], f[2], self.preload, np.array(self.distribution_gains()), 0, float(t),
+                   self.state, tau)
         return tau
 
     def _raise(self, status: int, leg: int, side: int, x, reference):
@@ -275,18 +342,48 @@ def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
 
 
 @njit(cache=True)
-def distribute(work, ninv, f0, f1, f2, preload, tau):
-    """τ = Hᵀ·f = Jm·(JmᵀJm)⁻¹·f (eq. 5, minimum norm) + preload·n (n spanning null(Jmᵀ),
-    leg 0's component ≥ 0), Jm the rows of ``work``; into ``tau`` (4,)."""
+def min_norm(work, ninv, f0, f1, f2, tau):
+    """τ = Hᵀ·f = Jm·(JmᵀJm)⁻¹·f (eq. 5, the minimum 2-norm torques of the plate force f) into ``tau`` (4,),
+    Jm the rows of ``work``, (JmᵀJm)⁻¹ = ``ninv``."""
     w0, w1, w2 = _sym3.sym_mul(ninv, f0, f1, f2)
     for i in range(4):
         tau[i] = work[i, legs.JX] * w0 + work[i, legs.JY] * w1 + work[i, legs.JZ] * w2
-    if preload != 0.0:
-        n0, n1, n2, n3 = _sym3.null_vector(work[:, legs.JX:legs.JZ + 1])
-        tau[0] = tau[0] + preload * n0
-        tau[1] = tau[1] + preload * n1
-        tau[2] = tau[2] + preload * n2
-        tau[3] = tau[3] + preload * n3
+
+
+@njit(cache=True)
+def split(work, tau, preload, gains, d, t, st):
+    """Choose the internal load: τ ← τ + λ·n in place (n spanning null(Jmᵀ), leg 0's component ≥ 0; the plate
+    force Jmᵀ·τ is unchanged). λ by the distribution block ``gains[d:d + 12]`` (Controller.distribution_gains)
+    at time t [s]: the paper's λ = ``preload``, or r4pin.distribution's strategy (from the previous sample's λ
+    in ``st``, which it updates); with a failed motor (from its detection time) that motor's torque is 0 and
+    the others produce the force."""
+    kind, failed = int(gains[d]), int(gains[d + 10])
+    failing = failed >= 0 and t >= gains[d + 11]
+    if kind == 0 and not failing:  # the paper's split, plus a constant preload
+        if preload != 0.0:
+            n0, n1, n2, n3 = _sym3.null_vector(work[:, legs.JX:legs.JZ + 1])
+            tau[0] = tau[0] + preload * n0
+            tau[1] = tau[1] + preload * n1
+            tau[2] = tau[2] + preload * n2
+            tau[3] = tau[3] + preload * n3
+        return
+    n, upper, lower = np.empty(4), np.empty(4), np.empty(4)
+    n[0], n[1], n[2], n[3] = _sym3.null_vector(work[:, legs.JX:legs.JZ + 1])
+    for i in range(4):
+        upper[i] = 0.0 if failing and i == failed else gains[d + 2 + i]
+        lower[i] = gains[d + 6 + i]
+    _, lam = distribution_kernels.split_kernel(kind, tau, n, upper, lower, gains[d + 1], st[S.LAMBDA])
+    for i in range(4):
+        tau[i] = 0.0 if upper[i] <= 0.0 else tau[i] + lam * n[i]
+    st[S.LAMBDA] = lam
+
+
+@njit(cache=True)
+def distribute(work, ninv, f0, f1, f2, preload, gains, d, t, st, tau):
+    """:func:`min_norm` then :func:`split`: the motor torques of the plate force f by the controller's
+    distribution (into ``tau`` (4,))."""
+    min_norm(work, ninv, f0, f1, f2, tau)
+    split(work, tau, preload, gains, d, t, st)
 
 
 @njit(cache=True)

@@ -52,12 +52,13 @@ class ComputedTorque(Controller):
             Kd' = 121 s⁻¹ for the paper's robot, the error dynamics the
             Table 3 PID would give a bare plate of mass Mtot
             (ω_n = 156 rad/s, ζ = 0.39).
-        sample_time, preload: see :class:`Controller`.
+        sample_time, preload, distribution, limits, failed_motor,
+            detection_time: see :class:`Controller`.
     """
 
     def __init__(self, model, *, kp: float | None = None, ki: float | None = None, kd: float | None = None,
-                 sample_time: float | None = None, preload: float = 0.0):
-        super().__init__(model.params, sample_time=sample_time, preload=preload)
+                 sample_time: float | None = None, preload: float = 0.0, **distribution):
+        super().__init__(model.params, sample_time=sample_time, preload=preload, **distribution)
         self.model = model
         p = self.params
         mtot = float(getattr(model, "mtot", p.mtot))
@@ -78,15 +79,17 @@ class ComputedTorque(Controller):
         return self.state[S.INTEGRAL:S.INTEGRAL + 3].copy()
 
     def gains(self) -> dict[str, float]:
-        return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload}
+        return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload,
+                **self._distribution_description()}
 
     def __repr__(self) -> str:
         return f"{super().__repr__()[:-1]}, model={self.model!r})"
 
     def law_gains(self) -> tuple:
-        """(kp, ki, kd, Ts, preload, FK tolerance, FK iterations, inverse limit) as the kernels take them."""
+        """(kp, ki, kd, Ts, preload, FK tolerance, FK iterations, inverse limit), then the distribution block
+        (Controller.distribution_gains), as the kernels take them."""
         return (self.kp, self.ki, self.kd, self.sample_time, self.preload, FK_TOLERANCE, float(FK_ITERATIONS),
-                INVERSE_LIMIT)
+                INVERSE_LIMIT, *self.distribution_gains())
 
     def _force(self, x, v, acc) -> tuple[float, float, float]:
         """M(x)·acc + c(x, v) + g(x) [N]."""
@@ -103,9 +106,10 @@ class ComputedTorque(Controller):
             return None
         return self._kernel(ComputedTorque, CT_SIMPLIFIED if mk.kind == SIMPLIFIED else CT_TREE, mk)
 
-    def command(self, x, xdot, acceleration) -> np.ndarray:
-        """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,): the torques that give the
-        plate the acceleration ``acceleration`` at the state (x, ẋ), if the model is right."""
+    def command(self, x, xdot, acceleration, t: float = 0.0) -> np.ndarray:
+        """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,) (split by the controller's distribution, at
+        time t [s]): the torques that give the plate the acceleration ``acceleration`` at the state (x, ẋ),
+        if the model is right."""
         x = np.asarray(x, dtype=float)
         est = self._legs.evaluate(x, level=legs.JACOBIAN)
         jm = est[:, legs.JX:legs.JZ + 1]
@@ -115,7 +119,7 @@ class ComputedTorque(Controller):
         if not ok:
             legs.raise_parallel(measure)
         tau = np.empty(4)
-        distribute(est, ninv, *f, self.preload, tau)
+        distribute(est, ninv, *f, self.preload, np.array(self.law_gains()), _DISTRIBUTION, float(t), self.state, tau)
         return tau
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
@@ -123,7 +127,7 @@ class ComputedTorque(Controller):
         table, gains = self._legs.table, self.law_gains()
         mk = self._model_kernel
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
-            status, leg, side, x0, x1, x2, tau = law_tree(table, gains, self.state, q, reference.position,
+            status, leg, side, x0, x1, x2, tau = law_tree(table, gains, self.state, float(t), q, reference.position,
                                                           reference.acceleration, mk.table, mk.parameters, mk.index,
                                                           mk.friction)
             if status != legs.OK:
@@ -131,8 +135,9 @@ class ComputedTorque(Controller):
             return tau
         if self._simplified:
             m = self.model
-            status, leg, side, x0, x1, x2, tau = law_simplified(table, gains, self.state, q, reference.position,
-                                                                reference.acceleration, m._legs.table, m.mtot, m.itot)
+            status, leg, side, x0, x1, x2, tau = law_simplified(table, gains, self.state, float(t), q,
+                                                                reference.position, reference.acceleration,
+                                                                m._legs.table, m.mtot, m.itot)
             if status != legs.OK:
                 self._raise(status, leg, side, (x0, x1, x2), reference)
             return tau
@@ -143,8 +148,12 @@ class ComputedTorque(Controller):
             self._raise(status, leg, MEASURED, (x0, x1, x2), reference)
         f0, f1, f2 = self._force((x0, x1, x2), v, acc)
         tau = np.empty(4)
-        distribute(work, ninv, f0, f1, f2, gains[4], tau)
+        distribute(work, ninv, f0, f1, f2, gains[4], np.array(gains), _DISTRIBUTION, float(t), self.state, tau)
         return tau
+
+
+#: where the distribution block starts in ComputedTorque.law_gains
+_DISTRIBUTION = 8
 
 
 @njit(cache=True)
@@ -170,7 +179,7 @@ def command_acceleration(table, gains, st, q, xd, ad, work):
 
 
 @njit(cache=True)
-def law_simplified(table, gains, st, q, xd, ad, model_table, mtot, itot):
+def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot):
     """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,))."""
     tau = np.zeros(4)
     work = np.empty((4, legs.OUT_COLUMNS))
@@ -185,12 +194,12 @@ def law_simplified(table, gains, st, q, xd, ad, model_table, mtot, itot):
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + b0
     m1 = b * acc[0] + d * acc[1] + e * acc[2] + b1
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + b2
-    distribute(work, ninv, m0, m1, m2, gains[4], tau)
+    distribute(work, ninv, m0, m1, m2, gains[4], gains, _DISTRIBUTION, t, st, tau)
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
 @njit(cache=True)
-def law_tree(table, gains, st, q, xd, ad, model_table, p, index, friction):
+def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction):
     """One sample on the closed-loop model's generated terms (M, c + g at x_m, friction excluded as in
     task_space_terms; r4pin.tree_dynamics): (status, leg, side, x_m (3), Γ (4,))."""
     tau = np.zeros(4)
@@ -209,5 +218,5 @@ def law_tree(table, gains, st, q, xd, ad, model_table, p, index, friction):
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + out[6]
     m1 = b * acc[0] + d * acc[1] + e * acc[2] + out[7]
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + out[8]
-    distribute(work, ninv, m0, m1, m2, gains[4], tau)
+    distribute(work, ninv, m0, m1, m2, gains[4], gains, _DISTRIBUTION, t, st, tau)
     return legs.OK, -1, MEASURED, x0, x1, x2, tau

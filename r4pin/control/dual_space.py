@@ -19,9 +19,10 @@ from .base import (
     REFERENCE,
     Controller,
     check_gain,
-    distribute,
     estimate,
+    min_norm,
     pid,
+    split,
 )
 
 __all__ = ["DualSpace", "CartesianPID"]
@@ -40,21 +41,24 @@ class DualSpace(Controller):
     ė_k = (e_k − e_{k−1})/Ts with ė_0 = 0; ∫e ≈ Ts·Σ_{j≤k} e_j, the current
     sample included, no anti-windup; q̈_d and ẍ_d exact at t_k. x_m is the
     least-squares FK of the four readings. With ``preload`` a constant
-    internal torque is added along null(Jmᵀ(x_m)). One sample is one
-    compiled call (:func:`law`).
+    internal torque is added along null(Jmᵀ(x_m)); another ``distribution``
+    chooses that internal part of the whole torque (feedforward included).
+    One sample is one compiled call (:func:`law`).
 
     Args:
         params: the nominal robot; its Table 3 gains are the defaults.
         kp [N/m], ki [N/(m·s)], kd [N·s/m]: Cartesian PID gains.
         kffc: Cartesian acceleration feedforward gain [kg] (Mtot).
         kffa: joint acceleration feedforward gain [kg·m²] (Itot).
-        sample_time: Ts [s]; preload [N·m]: see :class:`Controller`.
+        sample_time: Ts [s]; preload [N·m]; distribution, limits, failed_motor,
+            detection_time (how the force is split over the motors): see
+            :class:`Controller`.
     """
 
     def __init__(self, params: R4Params | None = None, *, kp: float | None = None, ki: float | None = None,
                  kd: float | None = None, kffc: float | None = None, kffa: float | None = None,
-                 sample_time: float | None = None, preload: float = 0.0):
-        super().__init__(params, sample_time=sample_time, preload=preload)
+                 sample_time: float | None = None, preload: float = 0.0, **distribution):
+        super().__init__(params, sample_time=sample_time, preload=preload, **distribution)
         p = self.params
         self.kp = check_gain(p.kp if kp is None else kp, "kp")
         self.ki = check_gain(p.ki if ki is None else ki, "ki")
@@ -86,19 +90,19 @@ class DualSpace(Controller):
 
     def gains(self) -> dict[str, float]:
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "kffc": self.kffc, "kffa": self.kffa,
-                "preload": self.preload}
+                "preload": self.preload, **self._distribution_description()}
 
     def law_gains(self) -> tuple:
         """The gains as :func:`law` takes them: (kp, ki, kd, kffc, kffa, Ts, preload, FK tolerance,
-        FK iterations, inverse limit)."""
+        FK iterations, inverse limit), then the distribution block (Controller.distribution_gains)."""
         return (self.kp, self.ki, self.kd, self.kffc, self.kffa, self.sample_time, self.preload, FK_TOLERANCE,
-                float(FK_ITERATIONS), INVERSE_LIMIT)
+                float(FK_ITERATIONS), INVERSE_LIMIT, *self.distribution_gains())
 
     def kernel(self):
         return self._kernel(DualSpace, DUAL_SPACE)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        status, leg, side, x0, x1, x2, tau = law(self._legs.table, self.law_gains(), self.state,
+        status, leg, side, x0, x1, x2, tau = law(self._legs.table, self.law_gains(), self.state, float(t),
                                                  np.asarray(q_measured, dtype=float), reference.position,
                                                  reference.velocity, reference.acceleration)
         if status != legs.OK:
@@ -115,20 +119,26 @@ class CartesianPID(DualSpace):
     """
 
     def __init__(self, params: R4Params | None = None, *, kp: float | None = None, ki: float | None = None,
-                 kd: float | None = None, sample_time: float | None = None, preload: float = 0.0):
-        super().__init__(params, kp=kp, ki=ki, kd=kd, kffc=0.0, kffa=0.0, sample_time=sample_time, preload=preload)
+                 kd: float | None = None, sample_time: float | None = None, preload: float = 0.0, **distribution):
+        super().__init__(params, kp=kp, ki=ki, kd=kd, kffc=0.0, kffa=0.0, sample_time=sample_time, preload=preload,
+                         **distribution)
 
     @classmethod
     def from_model(cls, model, **kwargs):
         raise TypeError("CartesianPID has no feedforward to take from a model; use DualSpace.from_model")
 
     def gains(self) -> dict[str, float]:
-        return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload}
+        return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "preload": self.preload,
+                **self._distribution_description()}
+
+
+#: where the distribution block starts in DualSpace.law_gains
+_DISTRIBUTION = 10
 
 
 @njit(cache=True)
-def law(table, gains, st, q, xd, vd, ad):
-    """One sample of eq. (6): (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
+def law(table, gains, st, t, q, xd, vd, ad):
+    """One sample of eq. (6) at t [s]: (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
 
     ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
     (3,) the reference sample. On a status other than OK the state is unchanged.
@@ -155,9 +165,10 @@ def law(table, gains, st, q, xd, vd, ad):
     a, b, c, d, e_, f_ = ninv
     e0, e1, e2 = a * g0 + b * g1 + c * g2, b * g0 + d * g1 + e_ * g2, c * g0 + e_ * g1 + f_ * g2
     f0, f1, f2 = pid(st, e0, e1, e2, kp, ki, kd, ts, kffc * ad[0], kffc * ad[1], kffc * ad[2])
-    distribute(work, ninv, f0, f1, f2, preload, tau)
+    min_norm(work, ninv, f0, f1, f2, tau)
     if kffa != 0.0:
         for i in range(4):
             qdd = ref[i, jx] * ad[0] + ref[i, jy] * ad[1] + ref[i, jz] * ad[2] + ref[i, legs.JD]
             tau[i] = tau[i] + kffa * qdd
+    split(work, tau, preload, gains, _DISTRIBUTION, t, st)  # the strategy acts on the whole torque
     return legs.OK, -1, MEASURED, x0, x1, x2, tau

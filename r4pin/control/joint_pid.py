@@ -86,16 +86,17 @@ class JointPID(Controller):
         return self._kernel(JointPID, JOINT_PID)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        status, leg, tau = law(self._legs.table, self.law_gains(), self.state, np.asarray(q_measured, dtype=float),
-                               reference.position, reference.velocity, reference.acceleration)
+        status, leg, tau = law(self._legs.table, self.law_gains(), self.state, float(t),
+                               np.asarray(q_measured, dtype=float), reference.position, reference.velocity,
+                               reference.acceleration)
         if status != legs.OK:
             self._raise(status, leg, REFERENCE, None, reference)
         return tau
 
 
 @njit(cache=True)
-def law(table, gains, st, q, xd, vd, ad):
-    """One sample of the joint PID: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`."""
+def law(table, gains, st, t, q, xd, vd, ad):
+    """One sample of the joint PID at t [s]: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`."""
     kffa, ts = gains[12], gains[13]
     tau = np.zeros(4)
     ref = np.empty((4, legs.OUT_COLUMNS))

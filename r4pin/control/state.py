@@ -15,5 +15,7 @@ INTEGRAL = 7
 PREV_ERROR, HAS_PREV_ERROR = 11, 15
 #: [16:19] the previous plate estimate (computed torque's velocity); HAS_PREV_X is 1 once there is one
 PREV_X, HAS_PREV_X = 16, 19
+#: the internal preload λ [N·m] of the previous sample's torque split (NaN before the first; r4pin.distribution)
+LAMBDA = 20
 #: length of the state array
-SIZE = 20
+SIZE = 21
