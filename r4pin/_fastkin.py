@@ -3,7 +3,7 @@
 The public functions of :mod:`r4pin.kinematics` and :mod:`r4pin.simplified`
 validate their arguments and work on batches; for one point their NumPy
 overhead is 70–400 µs a call, which would dominate a 200 000-sample run at
-10 kHz. These are the same formulas (R4-SPEC.md §1–2) for one point, on
+10 kHz. These are the same formulas (docs/model.md §1–2) for one point, on
 tuples of Python floats, without argument checks. ``tests/test_control.py``
 checks every one of them against its public counterpart.
 

@@ -1,7 +1,7 @@
 """The full rigid-body model of the R4: a URDF tree whose four loops Pinocchio
-closes with its constraint dynamics (R4-SPEC.md §2, "full rigid-body model").
+closes with its constraint dynamics (docs/model.md §2, "full rigid-body model").
 
-Assumptions (not in the paper; spec §2): the arm is a uniform rod (inertia
+Assumptions (not in the paper; docs/model.md §2): the arm is a uniform rod (inertia
 Iarm about the actuator axis, mass 3·Iarm/li² at li/2 for gravity); the rotor
 inertia Iact is the motor joint's armature; each parallelogram is one thin
 uniform rod of mass Mforearm from B_i to C_i with no inertia about its axis,

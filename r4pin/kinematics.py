@@ -1,4 +1,4 @@
-"""Closed-form kinematics of the R4 (R4-SPEC.md §1).
+"""Closed-form kinematics of the R4 (docs/model.md §1).
 
 Frames: base frame at the centre of the actuator circle, z up, the plate
 below (z < 0). Leg i stands at azimuth α_i = i·π/2 with radial unit vector

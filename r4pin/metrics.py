@@ -1,4 +1,4 @@
-"""Tracking metrics of a run, as the paper reports them (R4-SPEC.md §4–5).
+"""Tracking metrics of a run, as the paper reports them (docs/model.md §4–5).
 
 The tracking error is e = x_d − x (true plate position) at the sample
 instants. Within a window of sample instants:
@@ -24,7 +24,7 @@ from .results import SimulationResult
 
 __all__ = ["TrackingMetrics", "metrics", "PAPER_SPIRAL_WINDOW"]
 
-#: The window of maximum spiral amplitude the paper's figures show [s] (spec §4).
+#: The window of maximum spiral amplitude the paper's figures show [s] (docs/model.md §4).
 PAPER_SPIRAL_WINDOW = (10.46, 10.64)
 
 _AXES = "XYZ"

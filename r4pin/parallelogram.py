@@ -1,7 +1,7 @@
 """The parallelogram-level R4: both rods of every leg, a free plate, eight
 redundant loops, closed by Pinocchio's proximal constraint dynamics.
 
-:class:`~r4pin.closed_loop.ClosedLoopModel` rests on two reductions (spec §2):
+:class:`~r4pin.closed_loop.ClosedLoopModel` rests on two reductions (docs/model.md §2):
 the plate only translates, and each parallelogram is one equivalent rod.
 This model makes neither. Its tree (:mod:`r4pin.description_parallelogram`)
 has 26 DoF: four motors, two rods per leg (each on a spin-free universal

@@ -173,7 +173,7 @@ class SimulationResult:
 
     @property
     def error(self) -> np.ndarray:
-        """(N, 3) tracking error e = x_d − x [m] at the sample instants (spec §3)."""
+        """(N, 3) tracking error e = x_d − x [m] at the sample instants (docs/model.md §3)."""
         return self.x_desired - self.x
 
     @property

@@ -1,4 +1,4 @@
-"""The paper's simplified (mass-split) dynamic model (R4-SPEC.md §2).
+"""The paper's simplified (mass-split) dynamic model (docs/model.md §2).
 
 Forearm inertia neglected, half of each forearm's mass at its elbow and half
 on the plate, no gravity, no friction.

@@ -1,4 +1,4 @@
-"""The sampled closed loop: any controller on any plant (R4-SPEC.md §3).
+"""The sampled closed loop: any controller on any plant (docs/model.md §3).
 
 At each sample t_k = k·Ts the plant's four encoders are read,
 q_m,k = IK_plant(x(t_k)) (with the *plant's* parameters, so a plant with leg

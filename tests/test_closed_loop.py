@@ -187,7 +187,8 @@ def _dumbbell_tie_models():
 
 
 def test_dumbbell_closed_loop_is_the_simplified_model(rng):
-    """Spec §2: with dumbbell forearms, no gravity and no friction the full model IS the mass split (Itot 0.0093)."""
+    """docs/model.md §2.3: with dumbbell forearms, no gravity and no friction the full model IS the mass split
+    (Itot 0.0093)."""
     dumbbell, simple = _dumbbell_tie_models()
     for x, xd in zip(*random_states(rng, 50, speed=3.0), strict=True):
         tau = rng.normal(0, 30, 4)
@@ -278,7 +279,7 @@ def test_batches(full, rng):
 
 
 class SpecFullModel:
-    """The spec §2 full model written independently of Pinocchio: a Lagrangian in plate coordinates.
+    """The docs/model.md §2 full model written independently of Pinocchio: a Lagrangian in plate coordinates.
 
     Kinetic energy: plate ½Mtp|ẋ|²; rotor + arm ½(Iact + Iarm)q̇ᵢ²; a uniform rod from B to C
     (m/6)(|v_B|² + v_B·v_C + |v_C|²), with v_B = sᵢ·q̇ᵢ, v_C = ẋ, q̇ = Jm·ẋ. Potential: plate,

@@ -80,7 +80,7 @@ def test_fast_ik_refuses_with_the_public_message(params):
 
 # --------------------------------------------------------------- eq. (6)
 def spec_eq6(p, gains, q_ms, refs):
-    """Eq. (6) with the spec §3 discretisation, written out with the public functions."""
+    """Eq. (6) with the docs/model.md §3 discretisation, written out with the public functions."""
     kp, ki, kd, kffc, kffa = gains
     integral, e_prev, out = np.zeros(3), None, []
     for q_m, ref in zip(q_ms, refs, strict=True):

@@ -9,7 +9,7 @@ from r4pin import InvalidInputError, SingularityError, UnreachableError
 
 
 def spec_leg_frames(i):
-    """u_i, t_i from spec §1, written out independently of the library."""
+    """u_i, t_i from docs/model.md §1, written out independently of the library."""
     a = i * math.pi / 2
     u = np.array([math.cos(a), math.sin(a), 0.0])
     t = np.array([-math.sin(a), math.cos(a), 0.0])  # ẑ × u
@@ -17,7 +17,7 @@ def spec_leg_frames(i):
 
 
 def spec_closure_residuals(x, q, p):
-    """|C_i − B_i| − Li for each leg, straight from the spec's formulas."""
+    """|C_i − B_i| − Li for each leg, straight from the formulas of docs/model.md §1."""
     out = []
     for i in range(4):
         u, _ = spec_leg_frames(i)

@@ -1,7 +1,7 @@
 """The MJCF export against the rigid closed-loop model: same robot, two engines.
 
 What is checked against what:
-- the XML against the spec's numbers (no MuJoCo needed);
+- the XML against the numbers of docs/model.md (no MuJoCo needed);
 - MuJoCo's total mass and tree mass matrix against Pinocchio's crba, joints
   matched by name;
 - MuJoCo's plate accelerations (soft closures) against ClosedLoopModel
@@ -180,7 +180,7 @@ def test_tree_mass_matrix_matches_crba_by_joint_name(soft, rigid, mujoco):
         m_patched = (np.triu(m_patched) + np.triu(m_patched, 1).T)[np.ix_(pin_v, pin_v)]
         # with the same axial inertias: the same matrix to round-off
         np.testing.assert_allclose(m_mj, m_patched, rtol=0, atol=1e-15)
-        # against the spec's zero axial inertia: off by at most that inertia (1.5e-9 kg·m²)
+        # against the zero axial inertia of docs/model.md §2.2: off by at most that inertia (1.5e-9 kg·m²)
         assert np.abs(m_mj - m_pin).max() <= 2 * AXIAL_INERTIA_RATIO * P.forearm_mass * P.forearm_length**2 / 12
     # the armature is in d.M: without it, crba's motor diagonal is Iact short
     bare = patched.copy()

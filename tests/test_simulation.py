@@ -223,7 +223,7 @@ def test_generic_plant_path_matches_the_fast_path():
 
 
 def test_closed_loop_dumbbell_plant_reproduces_the_simplified_one():
-    """Spec §2: dumbbell forearms, no gravity = simplified model with Itot = 0.0093."""
+    """docs/model.md §2: dumbbell forearms, no gravity = simplified model with Itot = 0.0093."""
     closed_loop = pytest.importorskip("r4pin.closed_loop")
     full = closed_loop.ClosedLoopModel(P, gravity=False, forearm="dumbbell")
     move = PickAndPlace.paper()

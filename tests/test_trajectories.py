@@ -45,7 +45,7 @@ def test_continuity_at_every_junction(name):
         assert np.abs(right.velocity - left.velocity).max() < 1e-5
         jump = np.abs(right.acceleration - left.acceleration).max()
         if isinstance(traj, Spiral):
-            # Kmod = ½(1 − cos Ω(t − t0)) has k'' = Ω²/2 ≠ 0 at the ramp ends: the spec's spiral
+            # Kmod = ½(1 − cos Ω(t − t0)) has k'' = Ω²/2 ≠ 0 at the ramp ends: the spiral of docs/model.md §4
             # steps its acceleration by r·Ω²/2 = 0.011 m/s² there (0.005 % of its 208 m/s² peak)
             omega = 2 * math.pi / traj.ramp_duration
             assert jump == pytest.approx(traj.radius * omega**2 / 2, rel=1e-3)
@@ -60,7 +60,7 @@ def test_spiral_shape_and_peak():
     quiet = sp.sample(np.array([0.0, 1.0, 2.999, 18.001, 20.0]))
     np.testing.assert_allclose(quiet.position, np.broadcast_to(center, (5, 3)), atol=1e-15)
     np.testing.assert_allclose(quiet.velocity, 0, atol=1e-15)
-    # radius 0.125 m at 10.5 s (Kmod with its 0.5 offset, spec §4)
+    # radius 0.125 m at 10.5 s (Kmod with its 0.5 offset, docs/model.md §4)
     k, k1, _ = sp.modulation(10.5)
     assert k == pytest.approx(1.0) and k1 == pytest.approx(0.0, abs=1e-12)
     t = np.linspace(10.4, 10.6, 5001)

@@ -120,7 +120,7 @@ def section_solver(rng, n=100):
 
 
 def section_energy(rng, n=200):
-    print("\n## 3. Energies against ClosedLoopModel (both rods are one rod, spec §2)\n")
+    print("\n## 3. Energies against ClosedLoopModel (both rods are one rod, docs/model.md §2)\n")
     p = r4pin.R4Params()
     model, ref = ParallelogramModel(p), ClosedLoopModel(p)
     ke, pe = 0.0, 0.0

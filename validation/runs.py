@@ -19,7 +19,7 @@ from r4pin import PAPER_ITOT, PickAndPlace, R4Params, SimplifiedModel, Spiral
 
 __all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all"]
 
-#: The paper's analysis window of the spiral (spec §4) [s].
+#: The paper's analysis window of the spiral (docs/model.md §4) [s].
 SPIRAL_WINDOW = (10.46, 10.64)
 
 #: Case studies: full and quick variants. The quick spiral reaches the full

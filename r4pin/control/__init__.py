@@ -1,4 +1,4 @@
-"""Controllers of the R4: one protocol, one module per family (R4-SPEC.md §3).
+"""Controllers of the R4: one protocol, one module per family (docs/model.md §3).
 
 - :class:`Controller` (base): ``reset()``, ``compute(t, q_measured, reference) -> Γ``.
 - :class:`DualSpace` (paper eq. 6) and :class:`CartesianPID` (eq. 6 without feedforward).

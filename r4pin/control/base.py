@@ -1,4 +1,4 @@
-"""The controller protocol every r4pin controller satisfies (R4-SPEC.md §3).
+"""The controller protocol every r4pin controller satisfies (docs/model.md §3).
 
 A controller runs once a sample, at t_k = k·Ts. It sees only the four
 measured joint positions q_m and the reference sample (x_d, ẋ_d, ẍ_d) at

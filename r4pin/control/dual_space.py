@@ -1,5 +1,5 @@
 """The Cartesian PID family: the dual-space controller (paper eq. 6) and its
-feedforward-free baseline, the Cartesian PID (R4-SPEC.md §3)."""
+feedforward-free baseline, the Cartesian PID (docs/model.md §3)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class DualSpace(Controller):
 
     The PID acts in Cartesian space, so the four inconsistent encoders of a
     real robot cannot make it fight itself: H removes the part of q_d − q_m
-    along the null space of Jmᵀ. Discretisation (spec §3 defaults):
+    along the null space of Jmᵀ. Discretisation (docs/model.md §3 defaults):
     ė_k = (e_k − e_{k−1})/Ts with ė_0 = 0; ∫e ≈ Ts·Σ_{j≤k} e_j, the current
     sample included, no anti-windup; q̈_d and ẍ_d exact at t_k. x_m is the
     least-squares FK of the four readings. With ``preload`` a constant

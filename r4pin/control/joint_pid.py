@@ -30,7 +30,7 @@ class JointPID(Controller):
 
         Γ_i = Kp_i·Δq_i + Ki_i·∫Δq_i dt + Kd_i·Δq̇_i + Kffa·q̈_d,i
 
-    Discretised like eq. (6) (spec §3): Δq̇_k = (Δq_k − Δq_{k−1})/Ts, zero at
+    Discretised like eq. (6) (docs/model.md §3): Δq̇_k = (Δq_k − Δq_{k−1})/Ts, zero at
     k = 0; ∫Δq ≈ Ts·Σ_{j≤k} Δq_j, no anti-windup.
 
     This is the scheme the paper warns against: with four encoders that do

@@ -1,5 +1,5 @@
 """Case study 2: quintic point-to-point moves and the pick-and-place cycle
-(paper eq. 14–15, R4-SPEC.md §5)."""
+(paper eq. 14–15, docs/model.md §5)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ class PickAndPlace(Trajectory):
     Each move goes from one point to the next (the last back to the first) in
     ``move_time``. X–Y follow eq. (14–15); Z rises by ``lift`` over the first
     half of the move, z = z0 + lift·r(2t/tf), and comes back down over the
-    second, z = z0 + lift·(1 − r(2t/tf − 1)) (R4-SPEC.md §5; the paper gives
+    second, z = z0 + lift·(1 − r(2t/tf − 1)) (docs/model.md §5; the paper gives
     only "maximum height 5 cm").
 
     Args:

@@ -1,4 +1,4 @@
-"""Case study 1: the spiral in the X–Y plane (paper eq. 13, R4-SPEC.md §4)."""
+"""Case study 1: the spiral in the X–Y plane (paper eq. 13, docs/model.md §4)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ class Spiral(Trajectory):
 
     Kmod(t) = 0.5·(1 + sin(2π(t − t0)/T + 3π/2)) for t0 ≤ t ≤ t0 + T, else 0.
     With t0 = 3 s and T = 15 s this is the paper's
-    Kmod = 0.5·(1 + sin(2πt/15 + 3π/2 − 2π/5)), offset 0.5 restored (spec §4):
+    Kmod = 0.5·(1 + sin(2πt/15 + 3π/2 − 2π/5)), offset 0.5 restored (docs/model.md §4):
     the radius grows from 0 to r at t = 10.5 s and back to 0 at 18 s, with
     zero radius rate at both ends.
 
