@@ -1,6 +1,6 @@
 """A user-defined controller in a few lines: PD computed torque, no integral.
 
-Run: python examples/custom_controller.py
+Run: python examples/custom_controller.py (installed: python -m r4pin.examples.custom_controller)
 """
 
 import numpy as np

@@ -4,9 +4,13 @@ The R4 (Corbel et al. 2010) is a Delta-like parallel robot with four motors
 driving a plate in pure translation (3 DoF). This package holds its
 parameters, closed-form kinematics, the paper's simplified dynamic model and
 the two case-study trajectories of "Dual-space control of the R4"
-(R4-SPEC.md in the project's shared sources), its controllers
+(docs/model.md states what the paper leaves open), its controllers
 (:mod:`r4pin.control`) and the 10 kHz closed-loop simulation
 (:func:`simulate`, :func:`metrics`). SI units throughout.
+
+``r4pin.load()`` gives the robot as a ``pinocchio.RobotWrapper`` from its
+shipped description folder (:mod:`r4pin.loaders`; paths in
+:mod:`r4pin.r4_description`). The modelling assumptions are in docs/model.md.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -48,6 +52,9 @@ _LAZY = {
     "ConstraintDynamicsSolution": "closed_loop",
     "TreeState": "closed_loop",
     "ParallelogramModel": "parallelogram",
+    # loading the shipped description folders as pinocchio.RobotWrapper (example-robot-data style)
+    "load": "loaders",
+    "load_parallelogram": "loaders",
 }
 
 
@@ -120,4 +127,7 @@ __all__ = [
     "metrics",
     "TrackingMetrics",
     "PAPER_SPIRAL_WINDOW",
+    # the shipped descriptions, loaded like any Pinocchio robot
+    "load",
+    "load_parallelogram",
 ]

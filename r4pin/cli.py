@@ -1,10 +1,40 @@
 """The ``r4pin`` command line. Subcommands import their modules lazily, so
-``r4pin --help`` is instant."""
+``r4pin --help`` is instant.
+
+Every argument is checked before any work starts (a bad window, a folder that
+cannot be written, a parameter file that does not parse), user mistakes end
+with a one-line ``r4pin COMMAND: error: ...`` and exit status 1 (2 for
+argparse's own usage errors), a closed output pipe (``r4pin simulate ... |
+head``) ends quietly with status 141, Ctrl+C with 130. The modelling
+assumptions behind every command are in docs/model.md.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+
+#: One set of run defaults for every command that simulates (simulate, view).
+DEFAULT_CASE = "pick-and-place"
+DEFAULT_CONTROLLER = "dual-space"
+DEFAULT_PLANT = "closed-loop"
+CASES = ("spiral", "pick-and-place")
+PLANTS = ("simplified", "closed-loop")
+_CONTROLLERS = ("pid", "dual-space", "joint-pid", "computed-torque")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions and examples kept as written; every option's default shown (except None and off)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if "%(default)" in text or not action.option_strings or default is None or default is False \
+                or default == argparse.SUPPRESS or "(default" in text:
+            return text
+        return text + " (default: %(default)s)"
 
 
 def _positive_int(text: str) -> int:
@@ -17,6 +47,27 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _number(low: float = -math.inf, strict: bool = False):
+    """An argparse type: a finite float >= low (> low if strict)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+        if not math.isfinite(value) or value < low or (strict and value == low):
+            bound = f"> {low:g}" if strict else f">= {low:g}"
+            raise argparse.ArgumentTypeError(f"expected a finite number {bound}, got {text}")
+        return value
+
+    return parse
+
+
+class _UsageError(Exception):
+    """A combination of arguments that argparse cannot check by itself (exit status 2)."""
+
+
+# ------------------------------------------------------------------------------------------ commands
 def _cmd_home(args: argparse.Namespace) -> int:
     from .home import home_table
 
@@ -26,29 +77,53 @@ def _cmd_home(args: argparse.Namespace) -> int:
 
 def _cmd_params(args: argparse.Namespace) -> int:
     from .params import R4Params
+    from .paths import check_output_path
 
-    path = R4Params().save(args.out)
+    path = R4Params().save(check_output_path(args.out, "--out"))
     print(f"wrote the default parameters to {path}")
     return 0
 
 
-def _cmd_urdf(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .description import DEFAULT_DESCRIPTION_DIR, write_description
-    from .description_parallelogram import write_parallelogram_description
+def _load_params(path):
     from .params import R4Params
 
-    params = R4Params.load(args.params) if args.params else R4Params()
-    root = Path(args.out) if args.out else DEFAULT_DESCRIPTION_DIR.parent
-    written = write_description(root / "r4_description", params)
-    written += write_parallelogram_description(root / "r4_parallelogram_description", params)
-    for path in written:
+    return R4Params.load(path) if path else R4Params()
+
+
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .export import write_descriptions
+    from .paths import check_output_path, source_checkout
+
+    params = _load_params(args.params)
+    if args.out:
+        root = check_output_path(args.out, "--out", directory=True)
+    else:
+        checkout = source_checkout()
+        if checkout is None:
+            print("r4pin urdf: error: no source checkout of r4pin here, and the installed package is never written "
+                  "to: give --out DIR (or use r4pin export all --out DIR)", file=sys.stderr)
+            return 1
+        root = checkout / "urdf"
+    for path in write_descriptions(root, params):
         print(f"wrote {path}")
     return 0
 
 
-_CONTROLLERS = ("pid", "dual-space", "joint-pid", "computed-torque")
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .export import export
+    from .paths import check_output_path
+
+    out = check_output_path(args.out, "--out", directory=True)
+    params = _load_params(args.params)
+    written = export(args.kind, out, robot=args.robot, params=params)
+    for path in written:
+        print(f"wrote {path.absolute()}")
+    if args.kind == "urdf":
+        print("(the URDF is the tree only: its loops are in the closures file, r4pin export closures; "
+              "r4pin.load() loads all of it)")
+    elif args.kind == "mjcf":
+        print(f"open it with: python -m mujoco.viewer --mjcf {written[0].absolute()}")
+    return 0
 
 
 def _setup(args: argparse.Namespace, controller_name: str, plant_name: str):
@@ -89,6 +164,24 @@ def _setup(args: argparse.Namespace, controller_name: str, plant_name: str):
     return params, trajectory, controller, plant
 
 
+def _case_duration(case: str) -> float:
+    from .trajectories import PickAndPlace, Spiral
+
+    return Spiral().duration if case == "spiral" else PickAndPlace.paper().duration
+
+
+def _check_simulate(args: argparse.Namespace) -> None:
+    """Everything simulate can check before simulating."""
+    from .paths import check_output_path
+
+    duration = _case_duration(args.case) if args.duration is None else args.duration
+    if args.window is not None:
+        t0, t1 = args.window
+        if not (0.0 <= t0 < t1 <= duration + 1e-12):
+            raise _UsageError(f"--window {t0:g} {t1:g}: needs 0 <= T0 < T1 <= the simulated duration ({duration:g} s)")
+    args.out = str(check_output_path(args.out, "--out"))
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import time
 
@@ -96,6 +189,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .metrics import PAPER_SPIRAL_WINDOW, metrics
     from .simulation import simulate
 
+    _check_simulate(args)
     params, trajectory, controller, plant = _setup(args, args.controller, args.plant)
     duration = trajectory.duration if args.duration is None else args.duration
     bar = None
@@ -114,16 +208,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"r4pin simulate: error: {exc}\n(the partial result, {len(exc.result)} samples, is in {path})",
               file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("r4pin simulate: interrupted, nothing written", file=sys.stderr)
-        return 130
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
     path = result.save(args.out)
     if args.window is not None:
-        window = args.window
+        window = tuple(args.window)
     elif args.case == "spiral" and result.t[-1] >= PAPER_SPIRAL_WINDOW[1]:
         window = PAPER_SPIRAL_WINDOW
     else:
@@ -137,74 +228,130 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report_out(args: argparse.Namespace):
+    """The report folder: --out, else the source checkout's validation/reports[/quick], else ./r4pin-report[-quick]."""
+    from pathlib import Path
+
+    from .paths import source_checkout
+
+    if args.out:
+        return Path(args.out).expanduser().absolute()
+    checkout = source_checkout()
+    if checkout is not None:
+        base = checkout / "validation" / "reports"
+        return base / "quick" if args.quick else base
+    return Path.cwd() / ("r4pin-report-quick" if args.quick else "r4pin-report")
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     import tempfile
     from pathlib import Path
 
-    from .validation.report import DEFAULT_OUT, check, generate
+    from .paths import check_output_path
+    from .validation.report import SHIPPED_SUMMARIES, check, generate
 
-    out = Path(args.out) if args.out else (DEFAULT_OUT / "quick" if args.quick else DEFAULT_OUT)
     progress = not args.no_progress
     if args.check:
-        if not (out / "summary.json").exists():
-            print(f"r4pin report: error: no committed summary.json in {out} to check against", file=sys.stderr)
+        committed = _report_out(args) if args.out or not (SHIPPED_SUMMARIES / "summary.json").exists() else None
+        if committed is None:  # an installed package: compare with the numbers it ships
+            committed = SHIPPED_SUMMARIES / "quick" if args.quick else SHIPPED_SUMMARIES
+        summary = Path(committed) / "summary.json"
+        if not summary.exists():
+            print(f"r4pin report: error: no committed summary.json in {committed} to check against", file=sys.stderr)
             return 1
         with tempfile.TemporaryDirectory(prefix="r4pin-report-") as scratch:
-            diffs = check(out, args.quick, scratch, progress=progress, workers=args.workers)
+            diffs, notes = check(committed, args.quick, scratch, progress=progress, workers=args.workers)
+        for note in notes:
+            print(f"r4pin report --check: {note}", file=sys.stderr)
         if diffs:
-            print(f"r4pin report --check: {len(diffs)} number(s) differ from {out / 'summary.json'}:", file=sys.stderr)
+            print(f"r4pin report --check: {len(diffs)} number(s) differ from {summary}:", file=sys.stderr)
             for d in diffs[:50]:
                 print(f"  {d}", file=sys.stderr)
             return 1
-        print(f"r4pin report --check: every number of {out / 'summary.json'} reproduced")
+        print(f"r4pin report --check: every number of {summary} reproduced")
         return 0
-    generate(out, quick=args.quick, progress=progress, workers=args.workers)
-    print(f"wrote {out / 'report.md'}, {out / 'summary.json'} and the figures")
+    out = check_output_path(_report_out(args), "--out", directory=True)
+    generate(out, quick=args.quick, progress=progress, workers=args.workers, keep_runs=args.keep_runs)
+    runs = f", the runs in {out / 'runs'}" if args.keep_runs else ""
+    print(f"wrote the report to {out}: {out / 'report.md'}, summary.json, timing.json and the figures{runs}")
     return 0
+
+
+def _check_view(args: argparse.Namespace) -> None:
+    from .paths import check_output_path
+
+    if args.start is not None and args.end is not None and not args.start < args.end:
+        raise _UsageError(f"--start {args.start:g} --end {args.end:g}: the window needs start < end")
+    if args.result and args.compare:
+        raise _UsageError("--compare simulates a second robot; with --result, give two result files instead")
+    if args.export:
+        args.export = str(check_output_path(args.export, "--export"))
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from .simulation import simulate
-    from .viewer.player import PlaybackOptions, build_playback, export_html, serve
-    from .viewer.scene import Motion
+    from .viewer.player import (
+        PlaybackOptions,
+        build_playback,
+        check_export_size,
+        export_html,
+        new_visualizer,
+        serve,
+    )
+    from .viewer.scene import Motion, require_meshcat, run_label
 
+    require_meshcat()
+    _check_view(args)
     options = PlaybackOptions(slow_motion=args.slow_motion, magnify=args.magnify, loop=not args.no_loop,
                               frame_dt=args.frame_dt)
+    start, end = args.start, args.end
     motions = []
     if args.result:
         from .results import SimulationResult
 
-        for path in args.result:
-            result = SimulationResult.load(path)
-            motions.append(Motion.from_result(result, label=f"{path}"))
+        if len(args.result) > 2:
+            raise _UsageError("the viewer shows one or two motions: give at most two result files")
+        results = [SimulationResult.load(path) for path in args.result]
+        motions = [Motion.from_result(r, label=run_label(r.metadata)).window(start, end) for r in results]
+        if args.export:
+            check_export_size(options, [len(m.t) for m in motions], [float(m.t[-1] - m.t[0]) for m in motions],
+                              force=args.force)
     else:
-        start, end = args.start, args.end
         if args.case == "spiral" and start is None and end is None:
             start, end = 10.3, 10.8  # around the paper's analysis window [10.46, 10.64] s
+        duration = _case_duration(args.case)
+        if start is not None and start >= duration:
+            raise _UsageError(f"--start {start:g}: the {args.case} case lasts {duration:g} s")
         runs = [(args.controller, args.plant)]
         if args.compare in _CONTROLLERS:
             runs.append((args.compare, args.plant))
-        elif args.compare in ("simplified", "closed-loop"):
+        elif args.compare in PLANTS:
             runs.append((args.controller, args.compare))
-        for controller_name, plant_name in runs:
-            params, trajectory, controller, plant = _setup(args, controller_name, plant_name)
-            duration = min(trajectory.duration, end) if end is not None else None
+        shown = min(duration, end if end is not None else duration) - (start or 0.0)
+        if args.export:
+            check_export_size(options, None, [shown] * len(runs), force=args.force)
+        setups = [(c, p, _setup(args, c, p)) for c, p in runs]  # every file and option read before simulating
+        for controller_name, plant_name, (_, trajectory, controller, plant) in setups:
+            sim_end = min(trajectory.duration, end) if end is not None else None
             print(f"simulating {args.case}: {controller_name} on the {plant_name} plant ...", file=sys.stderr)
-            result = simulate(trajectory, controller, plant, duration=duration)
+            result = simulate(trajectory, controller, plant, duration=sim_end)
             motions.append(Motion.from_result(result, label=f"{controller_name} on {plant_name}"))
         motions = [m.window(start, end) for m in motions]
-    if len(motions) > 2:
-        print("r4pin view: error: the viewer shows one or two motions", file=sys.stderr)
-        return 2
-    playback = build_playback(motions, options=options)
-    if args.export:
-        path = export_html(playback, args.export)
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no Python needed")
-        if args.serve_for is None:
-            return 0
-    if args.open:
-        playback.vis.open()
-    serve(playback, seconds=args.serve_for)
+    vis = new_visualizer(quiet=bool(args.export) and args.serve_for is None and not args.open)
+    try:
+        playback = build_playback(motions, options=options, vis=vis, progress=sys.stderr.isatty())
+        if args.export:
+            path = export_html(playback, args.export)
+            print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no Python needed")
+            if args.serve_for is None and not args.open:
+                return 0
+        if args.open:
+            playback.vis.open()
+        serve(playback, seconds=args.serve_for)
+    finally:
+        proc = getattr(vis.window, "server_proc", None)  # meshcat 0.3.2 has no working close()
+        if proc is not None:
+            proc.terminate()
     return 0
 
 
@@ -215,84 +362,165 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------------------ parser
+def _command(sub, name: str, summary: str, description: str, examples: list[str], func):
+    import textwrap
+
+    parser = sub.add_parser(name, help=summary, description=textwrap.fill(description, 100),
+                            formatter_class=_HelpFormatter,
+                            epilog="examples:\n" + "\n".join(f"  {e}" for e in examples))
+    parser.set_defaults(func=func)
+    return parser
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    """The options every simulating command shares, with one set of defaults."""
+    p.add_argument("--case", choices=CASES, default=DEFAULT_CASE,
+                   help="case study: the 20 G spiral (docs/model.md §4) or the 40 G pick-and-place (§5)")
+    p.add_argument("--controller", choices=_CONTROLLERS, default=DEFAULT_CONTROLLER,
+                   help="control law: Cartesian PID, dual-space (paper eq. 6), joint PID, computed torque")
+    p.add_argument("--plant", choices=PLANTS, default=DEFAULT_PLANT,
+                   help="plant model: the paper's simplified mass split (eq. 1) or the closed-loop rigid-body "
+                        "model (docs/model.md §2)")
+    p.add_argument("--params", help="TOML parameter file of the robot and gains (r4pin params; default: the paper's)")
+    p.add_argument("--plant-params", help="TOML parameter file of the plant only (e.g. with leg errors; "
+                   "default: --params)")
+    p.add_argument("--itot", type=_number(0.0, strict=True),
+                   help="Itot of the simplified plant [kg·m²] (default 0.012, the paper's; Table 2 implies 0.0093)")
+    p.add_argument("--kffa", type=_number(0.0), help="Kffa [kg·m²] of dual-space, Itot of computed-torque's model "
+                   "(default 0.012, Table 3)")
+    p.add_argument("--kffc", type=_number(0.0), help="Kffc [kg] of dual-space, Mtot of computed-torque's model "
+                   "(default 0.33, Table 3)")
+
+
+_GAUGE = ("Each robot is drawn with its tracking error magnified (--magnify) beside a translucent green ghost at "
+          "the desired pose; its drawn plate path is red (first robot, left) or blue (second, right), the desired "
+          "path green. The error gauge is the grey ruler under each robot: its red or blue marker shows the "
+          "current tracking error |e| = |x_d - x| at 1 cm per mm, with a tick every 5 mm.")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="r4pin", description="Model, simulate and control the R4 parallel robot.")
+    parser = argparse.ArgumentParser(
+        prog="r4pin", formatter_class=_HelpFormatter,
+        description="Model, simulate and control the R4 redundantly actuated parallel robot. The modelling "
+                    "assumptions are in docs/model.md; every command has --help with an example.",
+        epilog="examples:\n  r4pin home\n  r4pin simulate --out run.npz\n  r4pin view --export r4.html\n"
+               "  r4pin report --quick --out report/\n  r4pin export mjcf --out .")
     parser.add_argument("--version", action="store_true", help="print the r4pin version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("home", help="the robot at home: joint angles, Jacobian, Cartesian inertia")
+    p = _command(sub, "home", "the robot at home: joint angles, Jacobian, Cartesian inertia",
+                 "Print the robot at its home position x0 = (0, 0, -0.55) m: joint angles, the inverse Jacobian "
+                 "Jm (eq. 2) and its conditioning, the simplified model's Cartesian inertia.",
+                 ["r4pin home", "r4pin home --params my_robot.toml"], _cmd_home)
     p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
-    p.set_defaults(func=_cmd_home)
 
-    p = sub.add_parser("urdf", help="generate the URDF trees, SRDF and loop-closure files from the parameters")
-    p.add_argument("--out", help="folder for r4_description/ and r4_parallelogram_description/ "
-                   "(default: the repository's urdf/)")
-    p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
-    p.set_defaults(func=_cmd_urdf)
-
-    p = sub.add_parser("report", help="the validation report: model fidelity, Tables 4-5, robustness")
-    p.add_argument("--out", help="report folder (default validation/reports, or validation/reports/quick)")
-    p.add_argument("--quick", action="store_true", help="small variants of every part (under a minute)")
-    p.add_argument("--check", action="store_true",
-                   help="regenerate in a scratch folder and compare every number with the summary.json in --out")
-    p.add_argument("--workers", type=_positive_int, default=2, help="simulation processes (default 2)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.set_defaults(func=_cmd_report)
-
-    p = sub.add_parser("view", help="watch the R4 track in a meshcat scene (browser), or export it as HTML")
-    p.add_argument("--case", choices=("spiral", "pick-and-place"), default="pick-and-place", help="case study")
-    p.add_argument("--controller", choices=_CONTROLLERS, default="dual-space", help="control law")
-    p.add_argument("--plant", choices=("simplified", "closed-loop"), default="closed-loop", help="plant model")
-    p.add_argument("--compare", choices=_CONTROLLERS + ("simplified", "closed-loop"),
-                   help="a second robot beside the first: another controller, or the same one on another plant")
-    p.add_argument("--result", nargs="+", metavar="FILE", help="play saved results (r4pin simulate --out) instead")
-    p.add_argument("--start", type=float, help="first simulated instant shown [s]")
-    p.add_argument("--end", type=float, help="last simulated instant shown [s]")
-    p.add_argument("--slow-motion", type=float, default=20.0, help="wall seconds per simulated second (20)")
-    p.add_argument("--magnify", type=float, help="tracking-error magnification (default: automatic, the largest "
-                   "error drawn 5 cm)")
-    p.add_argument("--frame-dt", type=float, default=1e-3, help="simulated time between frames [s] (1e-3)")
-    p.add_argument("--no-loop", action="store_true", help="play once")
-    p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML animation")
-    p.add_argument("--open", action="store_true", help="also open the live scene in the default browser")
-    p.add_argument("--serve-for", type=float, help="seconds to keep the live scene up (default: until Ctrl+C; "
-                   "with --export: do not serve)")
-    for name in ("--params", "--plant-params"):
-        p.add_argument(name, help="TOML parameter file")
-    p.add_argument("--itot", type=float, help="Itot of the simplified plant [kg·m²]")
-    p.add_argument("--kffa", type=float, help="Kffa [kg·m²]")
-    p.add_argument("--kffc", type=float, help="Kffc [kg]")
-    p.set_defaults(func=_cmd_view)
-
-    p = sub.add_parser("bench", help="per-sample wall times against MuJoCo, one core")
-    p.add_argument("--repeats", type=_positive_int, default=5, help="repetitions, median reported (5)")
-    p.add_argument("--quick", action="store_true", help="fewer iterations")
-    p.set_defaults(func=_cmd_bench)
-
-    p = sub.add_parser("params", help="write the default parameters as an editable TOML file")
+    p = _command(sub, "params", "write the default parameters as an editable TOML file",
+                 "Write every parameter of the paper's robot (Tables 1-3, the assumptions of docs/model.md) to a "
+                 "TOML file to edit and pass back with --params.",
+                 ["r4pin params --out my_robot.toml"], _cmd_params)
     p.add_argument("--out", required=True, help="file to write")
-    p.set_defaults(func=_cmd_params)
 
-    p = sub.add_parser("simulate", help="run a case study in closed loop at 10 kHz and print its metrics")
-    p.add_argument("--case", choices=("spiral", "pick-and-place"), default="spiral", help="case study (spec §4–5)")
-    p.add_argument("--controller", choices=_CONTROLLERS, default="dual-space", help="control law")
-    p.add_argument("--plant", choices=("simplified", "closed-loop"), default="simplified", help="plant model")
-    p.add_argument("--itot", type=float, help="Itot of the simplified plant [kg·m²] (default 0.012; Table 2: 0.0093)")
-    p.add_argument("--kffa", type=float, help="Kffa [kg·m²] of dual-space, Itot of computed-torque's model")
-    p.add_argument("--kffc", type=float, help="Kffc [kg] of dual-space, Mtot of computed-torque's model")
-    p.add_argument("--params", help="TOML parameter file of the robot and gains (default: the paper's)")
-    p.add_argument("--plant-params", help="TOML parameter file of the plant only (e.g. with leg errors)")
-    p.add_argument("--duration", type=float, help="simulated time [s] (default: the whole case)")
-    p.add_argument("--quantization", type=int, metavar="COUNTS", help="encoder counts per revolution")
-    p.add_argument("--noise", type=float, default=0.0, metavar="STD", help="encoder noise std [rad]")
+    p = _command(sub, "export", "write the URDF, SRDF, closures or MJCF of the R4 into a folder",
+                 "Write one description file of a robot into DIR: urdf (the tree), srdf (the home configuration "
+                 "and the rotor inertia), closures (the loop closures URDF cannot express), mjcf (the same robot "
+                 "for MuJoCo, r4 only), or all (the whole description folder, as r4pin ships it).",
+                 ["r4pin export mjcf && python -m mujoco.viewer --mjcf r4.xml",
+                  "r4pin export all --robot r4_parallelogram --out descriptions/",
+                  "r4pin export urdf --params my_robot.toml --out ."], _cmd_export)
+    p.add_argument("kind", choices=("urdf", "srdf", "closures", "mjcf", "all"), help="what to write")
+    p.add_argument("--robot", choices=("r4", "r4_parallelogram"), default="r4",
+                   help="the equivalent-rod model (r4pin.ClosedLoopModel) or the parallelogram-level one")
+    p.add_argument("--out", default=".", help="folder to write into (made if missing)")
+    p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
+
+    p = _command(sub, "urdf", "regenerate the committed description folders (source checkout), or write them",
+                 "Regenerate every generated file of urdf/r4_description and urdf/r4_parallelogram_description "
+                 "(URDF, SRDF, closures, MJCF) from the parameters. Without --out this rewrites the source "
+                 "checkout's urdf/ folder, and is refused in an installed package (which is never written to): "
+                 "there, use --out or r4pin export.",
+                 ["r4pin urdf", "r4pin urdf --params my_robot.toml --out descriptions/"], _cmd_urdf)
+    p.add_argument("--out", help="folder for r4_description/ and r4_parallelogram_description/ "
+                   "(default: the source checkout's urdf/)")
+    p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
+
+    p = _command(sub, "report", "the validation report: model fidelity, Tables 4-5, robustness, MuJoCo",
+                 "Run the validation report: what the paper's simplified model gives up against the closed-loop "
+                 "model, the paper's Tables 4 and 5 beside simulation, the robustness of the dual-space gain to "
+                 "hardware effects, and the MuJoCo cross-check (with the mujoco extra). Writes report.md, "
+                 "summary.json, timing.json and PNG figures into the report folder and prints its absolute path.",
+                 ["r4pin report --quick --out /tmp/r4-report", "r4pin report --check --quick",
+                  "r4pin report --out report/ --keep-runs"], _cmd_report)
+    p.add_argument("--out", help="report folder (default: validation/reports[/quick] in a source checkout, "
+                   "else ./r4pin-report[-quick]; with --check: the folder whose summary.json is compared, by "
+                   "default the committed one)")
+    p.add_argument("--quick", action="store_true", help="small variants of every part (about a minute)")
+    p.add_argument("--check", action="store_true",
+                   help="regenerate in a scratch folder and compare every number with the committed summary.json")
+    p.add_argument("--keep-runs", action="store_true",
+                   help="also save every simulation as .npz under OUT/runs (about 16 MB quick, 250 MB full)")
+    p.add_argument("--workers", type=_positive_int, default=2, help="simulation processes")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+    p = _command(sub, "simulate", "run a case study in closed loop at 10 kHz and print its metrics",
+                 "Simulate the sampled controller at 10 kHz on a plant along a case study (docs/model.md §3-5), "
+                 "save the run with its configuration (.npz) and print the tracking metrics of Tables 4-5.",
+                 ["r4pin simulate --out run.npz",
+                  "r4pin simulate --case spiral --plant simplified --controller pid --out pid.npz",
+                  "r4pin simulate --case spiral --duration 10.7 --window 10.46 10.64 --noise 2e-5 --out noisy.npz"],
+                 _cmd_simulate)
+    _run_options(p)
+    p.add_argument("--duration", type=_number(0.0, strict=True),
+                   help="simulated time [s] (default: the whole case, 20 s spiral, 0.56 s pick-and-place)")
+    p.add_argument("--quantization", type=_positive_int, metavar="COUNTS",
+                   help="encoder counts per revolution (default: ideal encoders)")
+    p.add_argument("--noise", type=_number(0.0), default=0.0, metavar="STD", help="encoder noise std [rad]")
     p.add_argument("--delay", action="store_true", help="one-sample computation delay")
-    p.add_argument("--seed", type=int, help="seed of the noise generator")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per 0.1 ms sample (default 1)")
-    p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"),
-                   help="metrics window [s] (default: the paper's [10.46, 10.64] s for the spiral)")
+    p.add_argument("--seed", type=int, help="seed of the noise generator (default: drawn and recorded)")
+    p.add_argument("--substeps", type=_positive_int, default=1, help="RK4 steps per 0.1 ms sample")
+    p.add_argument("--window", type=_number(0.0), nargs=2, metavar=("T0", "T1"),
+                   help="metrics window [s] (default: the paper's [10.46, 10.64] s for the spiral, the whole run "
+                        "otherwise)")
     p.add_argument("--out", required=True, help="result file to write (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_simulate)
+
+    from .viewer.player import MAX_EXPORT_MB
+
+    p = _command(sub, "view", "watch the R4 track in a meshcat scene (browser), or export it as HTML",
+                 "Simulate a case study (or load saved runs) and play it in slow motion in a meshcat scene, live "
+                 "in the browser or as a self-contained HTML file (--export). " + _GAUGE + " An export is "
+                 f"refused above {MAX_EXPORT_MB} MB (estimated before anything runs) unless --force; the "
+                 "viewer needs the viewer extra (pip install \"r4pin[viewer]\").",
+                 ["r4pin view --export pick_and_place.html",
+                  "r4pin view --case spiral --compare pid --start 10.4 --end 10.7 --export spiral.html",
+                  "r4pin simulate --out run.npz && r4pin view --result run.npz --start 0.1 --end 0.3"], _cmd_view)
+    _run_options(p)
+    p.add_argument("--compare", choices=_CONTROLLERS + PLANTS,
+                   help="a second robot beside the first: another controller, or the same one on another plant")
+    p.add_argument("--result", nargs="+", metavar="FILE",
+                   help="play one or two saved results (r4pin simulate --out) instead of simulating; --start/--end "
+                        "select the part shown")
+    p.add_argument("--start", type=_number(0.0), help="first simulated instant shown [s] (default: the start; "
+                   "10.3 s for the spiral)")
+    p.add_argument("--end", type=_number(0.0, strict=True), help="last simulated instant shown [s] (default: the end; "
+                   "10.8 s for the spiral)")
+    p.add_argument("--slow-motion", type=_number(1.0), default=20.0, help="wall seconds per simulated second")
+    p.add_argument("--magnify", type=_number(1.0), help="tracking-error magnification (default: automatic, the "
+                   "largest error drawn 5 cm)")
+    p.add_argument("--frame-dt", type=_number(0.0, strict=True), default=1e-3,
+                   help="simulated time between frames [s]")
+    p.add_argument("--no-loop", action="store_true", help="play once")
+    p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML animation (no server kept)")
+    p.add_argument("--force", action="store_true", help=f"export even above {MAX_EXPORT_MB} MB")
+    p.add_argument("--open", action="store_true", help="also open the live scene in the default browser")
+    p.add_argument("--serve-for", type=_number(0.0), help="seconds to keep the live scene up (default: until "
+                   "Ctrl+C; with --export: do not serve)")
+
+    p = _command(sub, "bench", "per-sample wall times against MuJoCo, one core",
+                 "Time the 10 kHz hot path on one core: controller, plant steps, whole loops, and the same MJCF "
+                 "in MuJoCo (with the mujoco extra).", ["r4pin bench --quick"], _cmd_bench)
+    p.add_argument("--repeats", type=_positive_int, default=5, help="repetitions, median reported")
+    p.add_argument("--quick", action="store_true", help="fewer iterations")
     return parser
 
 
@@ -310,10 +538,24 @@ def main(argv: list[str] | None = None) -> int:
     from .errors import R4Error
 
     try:
-        return args.func(args)
+        status = args.func(args)
+        sys.stdout.flush()  # inside the try: a reader that went away shows up here, not at exit
+        return status
+    except _UsageError as exc:
+        print(f"r4pin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except R4Error as exc:
         print(f"r4pin {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"r4pin {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # the reader went away (r4pin simulate ... | head): stop quietly, and keep Python's
+        # final flush of stdout from failing again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,4 +1,4 @@
-"""Parameters of the R4 (R4-SPEC.md §1–3; paper Tables 1–3).
+"""Parameters of the R4 (docs/model.md §1–3; paper Tables 1–3).
 
 :class:`R4Params` is the single source of every number that describes the
 robot, its controller gains and its sample time. It is frozen, validated on
@@ -40,8 +40,8 @@ _ZERO43 = ((0.0, 0.0, 0.0),) * 4
 class R4Params:
     """Geometry, dynamics, gains and timing of the R4. SI units.
 
-    Defaults are the paper's Tables 1–3 and R4-SPEC.md's fixed assumptions.
-    Legs i = 0..3 stand at azimuth α_i = i·π/2 (spec §1).
+    Defaults are the paper's Tables 1–3 and the assumptions of docs/model.md.
+    Legs i = 0..3 stand at azimuth α_i = i·π/2 (docs/model.md §1).
 
     The two ``leg_*_errors`` fields describe a *real* robot that differs from
     its nominal geometry (zero by default): a controller built from nominal
@@ -49,15 +49,15 @@ class R4Params:
     that never agree exactly (the paper's Fig. 4).
     """
 
-    # --- geometry, Table 1 and spec §1 ---
+    # --- geometry, Table 1 and docs/model.md §1 ---
     base_radius: float = 0.135  #: rb, radius of the actuator-axis circle [m]
     plate_radius: float = 0.05  #: rtp, radius of the plate attachment circle [m]
     arm_length: float = 0.2  #: li, actuator axis to elbow [m]
     forearm_length: float = 0.53  #: Li, elbow to plate attachment [m]
-    parallelogram_width: float = 0.06  #: w, rod spacing in a forearm [m] (spec assumption)
+    parallelogram_width: float = 0.06  #: w, rod spacing in a forearm [m] (assumption, docs/model.md §1)
     home: tuple[float, float, float] = (0.0, 0.0, -0.55)  #: x0, home plate position [m]
 
-    # --- dynamics, Table 2 and spec §2 ---
+    # --- dynamics, Table 2 and docs/model.md §2 ---
     plate_mass: float = 0.2  #: Mtp [kg]
     forearm_mass: float = 0.065  #: Mforearm, one leg's forearm, both rods [kg]
     actuator_inertia: float = 0.003  #: Iact, rotor about its axis [kg·m²]
@@ -65,7 +65,7 @@ class R4Params:
     gravity: float = 9.81  #: magnitude of gravity along -z [m/s²]
     torque_limit: float = 127.0  #: Γmax, per motor [N·m]
 
-    # --- controller, Table 3 and spec §3 ---
+    # --- controller, Table 3 and docs/model.md §3 ---
     kp: float = 8000.0  #: Cartesian proportional gain [N/m]
     ki: float = 600.0  #: Cartesian integral gain [N/(m·s)]
     kd: float = 40.0  #: Cartesian derivative gain [N·s/m]
@@ -85,7 +85,7 @@ class R4Params:
     # ------------------------------------------------------------------
     @property
     def mtot(self) -> float:
-        """Mtot = Mtp + n·Mforearm/2 [kg] (spec §2; 0.33 with the defaults)."""
+        """Mtot = Mtp + n·Mforearm/2 [kg] (docs/model.md §2; 0.33 with the defaults)."""
         return self.plate_mass + N_LEGS * self.forearm_mass / 2.0
 
     @property
@@ -99,12 +99,12 @@ class R4Params:
     @property
     def arm_mass(self) -> float:
         """Arm mass [kg] used for gravity: a uniform rod with inertia Iarm about
-        its end, 3·Iarm/li² (spec §2 assumption; 0.375 kg with the defaults)."""
+        its end, 3·Iarm/li² (docs/model.md §2 assumption; 0.375 kg with the defaults)."""
         return 3.0 * self.arm_inertia / self.arm_length**2
 
     @property
     def leg_azimuths(self) -> tuple[float, ...]:
-        """α_i = i·π/2 [rad] (spec §1)."""
+        """α_i = i·π/2 [rad] (docs/model.md §1)."""
         return tuple(i * math.pi / 2.0 for i in range(N_LEGS))
 
     @property
@@ -199,11 +199,23 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder.
+
+    The file gets the mode an ordinary ``open(path, "w")`` would give it: the
+    existing file's permission bits when it replaces one, else 0o666 less the
+    process umask (mkstemp alone would leave it 0o600).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)  # the only portable way to read the umask is to set it
+        os.umask(umask)
+        mode = 0o666 & ~umask
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -24,12 +24,20 @@ CLOSURES = DEFAULT_DESCRIPTION_DIR / "config" / "closures.toml"
 
 
 def test_committed_files_are_what_the_code_generates(tmp_path):
-    files = write_description(tmp_path)
+    from r4pin.export import write_descriptions
+    from r4pin.mjcf import mjcf_string
+    from r4pin.paths import ROBOTS_DIR
+
+    files = write_descriptions(tmp_path)  # both folders: URDF, SRDF, closures, MJCF
+    assert len(files) == 7
     for new in files:
-        committed = DEFAULT_DESCRIPTION_DIR / new.relative_to(tmp_path)
+        committed = ROBOTS_DIR / new.relative_to(tmp_path)
         assert committed.read_text() == new.read_text(), f"{committed} is stale: run `r4pin urdf`"
     assert URDF.read_text() == urdf_string() and SRDF.read_text() == srdf_string()
     assert CLOSURES.read_text() == closures_string()
+    assert (DEFAULT_DESCRIPTION_DIR / "mjcf" / "r4.xml").read_text() == mjcf_string()
+    # and the folder the description lives in is what the tests read (the checkout's urdf/ or the installed copy)
+    assert write_description(tmp_path / "again") and DEFAULT_DESCRIPTION_DIR.parent == ROBOTS_DIR
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +90,7 @@ def test_yourdfpy_and_pinocchio_agree_on_every_link(ydf, params, rng):
 
 
 def test_tree_points_are_the_closed_form_ones(params, rng):
-    """Pinocchio's elbow, tip and anchor frames sit on the spec's B_i and C_i."""
+    """Pinocchio's elbow, tip and anchor frames sit on the B_i and C_i of docs/model.md §1."""
     model = ClosedLoopModel(params)
     g = r4pin.leg_geometry(params)
     for x in workspace_points(rng, 25):
@@ -97,6 +105,14 @@ def test_tree_points_are_the_closed_form_ones(params, rng):
             np.testing.assert_allclose(elbow, b[i], atol=1e-14)
             np.testing.assert_allclose(anchor, x + g.plate_offsets[i], atol=1e-15)
             np.testing.assert_allclose(tip, anchor, atol=1e-14)
+
+
+def test_srdf_rotor_parameters_are_the_models_armature(params):
+    """Pinocchio's SRDF reader gives the motor joints exactly the armature ClosedLoopModel sets in code."""
+    model = pin.buildModelFromUrdf(str(URDF))
+    assert not model.armature.any()  # URDF has no armature: without the SRDF the rotors are missing
+    assert pin.loadRotorParameters(model, str(SRDF), False)
+    np.testing.assert_array_equal(model.armature, ClosedLoopModel(params).model.armature)
 
 
 def test_srdf_home_is_the_assembled_home(params):
@@ -151,9 +167,11 @@ def test_cli_writes_the_description(tmp_path, capsys):
 
     assert main(["urdf", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "r4_description" / "urdf" / "r4.urdf").read_text() == URDF.read_text()
+    assert (tmp_path / "r4_description" / "mjcf" / "r4.xml").read_text() == \
+        (DEFAULT_DESCRIPTION_DIR / "mjcf" / "r4.xml").read_text()
     from r4pin.description_parallelogram import DEFAULT_PARALLELOGRAM_DIR
 
-    for name in ("urdf/r4_parallelogram.urdf", "config/closures.toml"):
+    for name in ("urdf/r4_parallelogram.urdf", "srdf/r4_parallelogram.srdf", "config/closures.toml"):
         assert (tmp_path / "r4_parallelogram_description" / name).read_text() == \
             (DEFAULT_PARALLELOGRAM_DIR / name).read_text()
     assert "wrote" in capsys.readouterr().out

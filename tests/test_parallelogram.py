@@ -49,7 +49,7 @@ def test_committed_files_are_what_the_code_generates(tmp_path):
     for new in files:
         committed = DEFAULT_PARALLELOGRAM_DIR / new.relative_to(tmp_path)
         assert committed.read_text() == new.read_text(), \
-            f"{committed} is stale: run `python -m r4pin.description_parallelogram`"
+            f"{committed} is stale: run `r4pin urdf`"
     assert URDF.read_text() == parallelogram_urdf_string()
     assert CLOSURES.read_text() == parallelogram_closures_string()
 
@@ -284,7 +284,7 @@ def test_constraint_jacobian_has_rank_23(model, rng):
 
 # ---------------------------------------------------------------------------- dynamics
 def test_energies_equal_the_equivalent_rod_models(model, rng):
-    """Spec §2: both rods together are dynamically one rod. T = ½ẋᵀMẋ with ClosedLoopModel's M, same V."""
+    """docs/model.md §2: both rods together are dynamically one rod. T = ½ẋᵀMẋ with ClosedLoopModel's M, same V."""
     equivalent = ClosedLoopModel(model.params)
     for x, xd in zip(*random_states(rng, 30, speed=3.0), strict=True):
         ke = model.kinetic_energy(x, xd)

@@ -12,7 +12,7 @@ COMMITTED = Path(__file__).resolve().parent.parent / "validation" / "reports" / 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick-report")
-    return out, generate(out, quick=True, progress=False, workers=2)
+    return out, generate(out, quick=True, progress=False, workers=2, keep_runs=True)
 
 
 def test_quick_report_reproduces_the_committed_numbers(fresh):
@@ -39,6 +39,28 @@ def test_report_files_and_figures(fresh):
              for c in ("pid", "dual-space")}
     assert {p.stem for p in runs} == keys
     assert SimulationResult.load(runs[0]).metadata.status == "completed"
+    # the MuJoCo section (the test extra has MuJoCo) and the sentence on the largest relative errors
+    assert summary["mujoco"]["available"] and "## 4. MuJoCo cross-check" in text
+    assert "Measured against the median acceleration" in text
+
+
+def test_the_largest_relative_errors_come_from_small_accelerations():
+    """On the full report's own sample (4000 seeded states), the maxima above 50 % (96, 150 and 239 %) sit where
+    the closed-loop acceleration is a few per cent of the median one, and measured against the median
+    acceleration the same errors are under 50 %: the denominator, not the model, makes them large."""
+    from r4pin.validation import fidelity
+    from r4pin.validation.markdown import SMALL_DENOMINATOR, _largest_relative_errors
+
+    acc = fidelity.acceleration_errors(fidelity.ModelSet(), n=4000)
+    big = [(label, key) for label, per in acc["models"].items() for key, stats in per.items() if stats.max > 0.5]
+    assert len(big) == 3
+    for label, key in big:
+        d = acc["largest"][label][key]
+        assert d["closed_loop_norm_at_max"] < 0.1 * d["closed_loop_norm_median"], (label, key)
+        assert d["max_over_median_norm"] < 0.5, (label, key)
+    stats = {label: {k: v.as_dict() for k, v in per.items()} for label, per in acc["models"].items()}
+    text = _largest_relative_errors({"largest": acc["largest"], "models": stats})
+    assert "near-zero accelerations in the denominator" in text and SMALL_DENOMINATOR < 0.5
 
 
 def test_compare_summaries_finds_changes():

@@ -2,7 +2,7 @@
 
 Every comparison is like-for-like (gravity off in both) unless it is about
 gravity itself. The closed-loop model is r4pin.ClosedLoopModel (uniform-rod
-forearms, spec §2); the simplified model is eq. (1)/(7) with Itot = 0.012
+forearms, docs/model.md §2); the simplified model is eq. (1)/(7) with Itot = 0.012
 (the paper's) and 0.0093 (Table 2's).
 """
 
@@ -123,13 +123,23 @@ def acceleration_errors(models: ModelSet, n: int = 2000, seed: int = 2011, max_s
     tau = rng.uniform(-max_torque, max_torque, (n, 4))
     a_cl = models.full_no_gravity.forward_dynamics(x, v, tau)
     a_g = models.full.forward_dynamics(x, v, tau)
-    out = {"n": n, "seed": seed, "max_speed": max_speed, "max_torque": max_torque, "models": {}, "samples": {}}
+    out = {"n": n, "seed": seed, "max_speed": max_speed, "max_torque": max_torque, "models": {}, "samples": {},
+           "largest": {}}
+    norms = {"vs_closed_loop_no_gravity": np.linalg.norm(a_cl, axis=1),
+             "vs_closed_loop_with_gravity": np.linalg.norm(a_g, axis=1)}
     for label, model in models.simplified.items():
         a_s = model.forward_dynamics(x, v, tau)
-        rel = {"vs_closed_loop_no_gravity": np.linalg.norm(a_s - a_cl, axis=1) / np.linalg.norm(a_cl, axis=1),
-               "vs_closed_loop_with_gravity": np.linalg.norm(a_s - a_g, axis=1) / np.linalg.norm(a_g, axis=1)}
+        diff = {"vs_closed_loop_no_gravity": np.linalg.norm(a_s - a_cl, axis=1),
+                "vs_closed_loop_with_gravity": np.linalg.norm(a_s - a_g, axis=1)}
+        rel = {key: diff[key] / norms[key] for key in diff}
         out["samples"][label] = rel
         out["models"][label] = {key: Stats.of(values) for key, values in rel.items()}
+        # where the largest relative error sits: the closed-loop acceleration there against the median one,
+        # and the largest error measured against the median acceleration instead
+        out["largest"][label] = {key: {"closed_loop_norm_at_max": float(norms[key][np.argmax(rel[key])]),
+                                       "closed_loop_norm_median": float(np.median(norms[key])),
+                                       "max_over_median_norm": float(diff[key].max() / np.median(norms[key]))}
+                                 for key in diff}
     return out
 
 

@@ -1,6 +1,7 @@
 """MuJoCo against the rigid closed-loop model: agreement numbers and per-step costs.
 
 Run:  python validation/mujoco_crosscheck.py [--samples N]
+(:func:`summary` gives the report's short MuJoCo section: items 1, 2 and 4a.)
 
 Prints (no assertions; tests/test_mjcf.py holds the checks):
 1. plate-acceleration agreement, MuJoCo (soft closures, mj_forward) against
@@ -241,6 +242,45 @@ def timing() -> None:
 
     print(f"mujoco.mj_forward                           : {_median_time(mj_forwards) * 1e6:7.2f} µs/call")
     print(f"ClosedLoopModel.step (RK4, 4 KKT solves)    : {_median_time(closed_loop_steps) * 1e6:7.2f} µs/step")
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, dtype=float)
+    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max()), "n": int(v.size)}
+
+
+def summary(n: int = 500, mass_states: int = 20) -> dict:
+    """The report's numbers (gravity on): relative plate-acceleration error of MuJoCo's soft closures and of
+    d.qacc projected on the mechanism, against ClosedLoopModel, over ``n`` random states (section 1); the tree
+    mass matrix against Pinocchio's (section 2); the 0.05 s open-loop RK4 run of section 4a."""
+    cl = ClosedLoopModel(P, gravity=True)
+    mj = MujocoR4(P, timestep=DT, gravity=True)
+    soft, proj = [], []
+    for x, xd, tau in zip(*random_cases(101, n), strict=True):
+        ref = cl.forward_dynamics(x, xd, tau)
+        soft.append(np.linalg.norm(mujoco_acceleration(mj, cl, x, xd, tau) - ref) / np.linalg.norm(ref))
+        proj.append(np.linalg.norm(mj.projected_acceleration() - ref) / np.linalg.norm(ref))
+    data = cl.model.createData()
+    idx = np.array([cl.model.idx_vs[cl.model.getJointId(name)] for name in tree_configuration_names()])
+    worst_mass = 0.0
+    for x, xd, _ in zip(*random_cases(3, mass_states), strict=True):
+        tree = cl.assemble(x, xd)
+        mj.set_tree_state(tree.q, tree.v, cl.model)
+        m_pin = pin.crba(cl.model, data, tree.q)
+        m_pin = (np.triu(m_pin) + np.triu(m_pin, 1).T)[np.ix_(idx, idx)]
+        worst_mass = max(worst_mass, float(np.linalg.norm(mj.mass_matrix() - m_pin) / np.linalg.norm(m_pin)))
+    home = np.array(P.home)
+    move = r4pin.QuinticMove(home, home + np.array([0.05, -0.03, 0.02]), 0.05)
+    ref = move.sample(np.arange(500) * DT)
+    taus = cl.inverse_dynamics(ref.position, ref.velocity, ref.acceleration)
+    dx, closure, _, _ = _run(MujocoR4(P, timestep=DT, gravity=True, integrator="RK4"), cl, lambda k, x, v: taus[k],
+                             500)
+    return {"version": mujoco.__version__, "states": n, "acceleration_soft": _stats(soft),
+            "acceleration_projected": _stats(proj), "mass_matrix_max_relative": worst_mass,
+            "mass_matrix_states": mass_states,
+            "open_loop_run": {"duration_s": 0.05, "integrator": "RK4", "max_position_difference_m": float(dx.max()),
+                              "max_closure_residual_m": float(closure),
+                              "peak_acceleration_g": float(np.linalg.norm(ref.acceleration, axis=1).max() / 9.81)}}
 
 
 def main() -> None:

@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 
 from r4pin.params import atomic_write_bytes  # noqa: E402
 
-__all__ = ["save", "mass_matrix_error_maps", "acceleration_error_cdf", "torque_comparison", "tracking_figure"]
+__all__ = ["save", "mass_matrix_error_maps", "eigenvalue_profile", "acceleration_error_cdf", "torque_comparison",
+           "tracking_figure"]
 
 _STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9}
 
@@ -52,15 +53,18 @@ def eigenvalue_profile(maps: dict, path: Path) -> Path:
     z = maps["heights"][len(maps["heights"]) // 2]
     j = len(maps["y"]) // 2
     with plt.rc_context(_STYLE):
-        fig, ax = plt.subplots(figsize=(6.5, 3.6), constrained_layout=True)
-        ax.plot(maps["x"], maps["closed_loop_eig"][z][j], "k-", lw=2, label=["closed loop (rods)", None, None])
-        for label, style in zip(maps["simplified"], ("--", ":"), strict=False):
-            ax.plot(maps["x"], maps["simplified"][label]["eig"][z][j], style,
-                    label=[f"simplified, Itot {label}", None, None])
+        fig, ax = plt.subplots(figsize=(7.5, 3.8), constrained_layout=True)
+        # one colour per model, one line style per eigenvalue (λ1 ≤ λ2 ≤ λ3): every curve named
+        curves = [("closed loop (rods)", maps["closed_loop_eig"][z][j], "k", 2.0)]
+        for label, color in zip(maps["simplified"], ("tab:blue", "tab:orange"), strict=False):
+            curves.append((f"simplified, Itot {label}", maps["simplified"][label]["eig"][z][j], color, 1.2))
+        for name, eig, color, lw in curves:
+            for k, style in enumerate(("-", "--", ":")):
+                ax.plot(maps["x"], eig[:, k], linestyle=style, color=color, lw=lw, label=f"{name}, λ{k + 1}")
         ax.set_xlabel("x [m] (y = 0)")
         ax.set_ylabel("eigenvalues of M [kg]")
         ax.set_title(f"Cartesian mass matrix eigenvalues, z = {z:.2f} m")
-        ax.legend()
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return save(fig, path)
 
 
@@ -94,7 +98,9 @@ def torque_comparison(torques: dict, title: str, path: Path) -> Path:
                         label=f"simplified Itot {label} (min-norm part of eq. 12)")
             ax.set_ylabel(f"τ{i} [N·m]")
         axes[0].set_title(title)
-        axes[0].legend(fontsize=7, ncol=2)
+        # the legend under the plots, not over τ0's curves
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7)
         axes[-1].set_xlabel("t [s]")
     return save(fig, path)
 

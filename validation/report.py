@@ -9,9 +9,13 @@ Three parts:
 3. Robustness: the dual-space-vs-PID improvement under encoder quantisation,
    noise, a one-sample delay and leg geometric errors.
 
+4. The MuJoCo cross-check (:mod:`r4pin.validation.mujoco_crosscheck`), when
+   MuJoCo is installed (the ``mujoco`` extra); the report says so otherwise.
+
 Every number of report.md is in summary.json (schema: validation/README.md).
 ``--quick`` runs smaller variants of every part (used by the tests);
 ``--check`` reruns and compares the numbers with the committed summary.
+The simulation runs are kept (``OUT/runs/*.npz``) only when asked for.
 """
 
 from __future__ import annotations
@@ -32,10 +36,11 @@ from . import fidelity as F
 from . import plots
 from .runs import CASES, RunSpec, run_all
 
-__all__ = ["generate", "check", "compare_summaries", "SCHEMA_VERSION", "DEFAULT_OUT"]
+__all__ = ["generate", "check", "compare_summaries", "mujoco_part", "SCHEMA_VERSION", "SHIPPED_SUMMARIES"]
 
 SCHEMA_VERSION = 1
-DEFAULT_OUT = Path("validation/reports")
+#: The committed reports (in a source checkout) and the summaries an installed package ships with them.
+SHIPPED_SUMMARIES = Path(__file__).resolve().parent / "reports"
 
 #: The paper's real-robot results (Tables 4 and 5).
 PAPER = {
@@ -171,7 +176,7 @@ def fidelity_part(out: Path, quick: bool, progress: bool) -> dict:
     fit = F.fit_equivalent_parameters(models, n=60 if quick else 400, trajectories=[
         ("pick-and-place", pp, 1e-4 if not quick else 2e-3), ("spiral", spiral, 2e-3 if not quick else 1e-2)])
     steps.update()
-    # the tie (spec §2): dumbbell forearms reproduce the simplified model with Itot 0.0093
+    # the tie (docs/model.md §2): dumbbell forearms reproduce the simplified model with Itot 0.0093
     rng = np.random.default_rng(5)
     x = F._workspace_sample(rng, 50)
     v, tau = rng.normal(0, 2, (50, 3)), rng.normal(0, 20, (50, 4))
@@ -214,6 +219,7 @@ def fidelity_part(out: Path, quick: bool, progress: bool) -> dict:
     summary["mass_matrix"]["grid"] = {"n": len(maps["x"]), "heights": maps["heights"], "radius": 0.3}
     for label, stats in acc["models"].items():
         summary["acceleration"]["models"][label] = {k: s.as_dict() for k, s in stats.items()}
+    summary["acceleration"]["largest"] = acc["largest"]
     for case, tq in torques.items():
         peak = float(np.abs(tq["closed_loop"]).max())
         per = {"peak_closed_loop": peak, "models": {}}
@@ -237,9 +243,30 @@ def _window(torques: dict, window) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- generate
-def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool = True, workers: int = 2,
-             runs_dir: str | Path | None = None) -> dict:
-    """Write report.md, figures and summary.json under ``out``; return the summary."""
+def mujoco_part(quick: bool) -> dict:
+    """The MuJoCo cross-check's numbers, or {"available": False, "reason": ...} without MuJoCo."""
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None:
+        return {"available": False, "reason": 'MuJoCo is not installed (pip install "r4pin[mujoco]")'}
+    from r4pin.mjcf import require_mujoco
+
+    try:
+        require_mujoco()
+    except r4pin.R4Error as exc:
+        return {"available": False, "reason": str(exc)}
+    from . import mujoco_crosscheck
+
+    return {"available": True, **mujoco_crosscheck.summary(n=50 if quick else 500)}
+
+
+def generate(out: str | Path, quick: bool = False, progress: bool = True, workers: int = 2,
+             runs_dir: str | Path | None = None, keep_runs: bool = False) -> dict:
+    """Write report.md, figures and summary.json under ``out``; return the summary.
+
+    The simulation runs are saved (``.npz`` with their configuration) under
+    ``runs_dir``, or ``out/runs`` with ``keep_runs``; by default not at all.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -248,9 +275,12 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
 
     specs = reproduction_specs(quick) + robustness_specs(quick)
     unique = list({s.key: s for s in specs}.values())
-    runs_dir = Path(runs_dir) if runs_dir is not None else out / "runs"
-    done = run_all(unique, runs_dir, workers=workers, progress=progress)
+    if runs_dir is None and keep_runs:
+        runs_dir = out / "runs"
+    done = run_all(unique, None if runs_dir is None else Path(runs_dir), workers=workers, progress=progress)
     t_sim = time.perf_counter() - started - t_fid
+    mj = mujoco_part(quick)
+    t_mj = time.perf_counter() - started - t_fid - t_sim
 
     reproduction = {}
     for spec in reproduction_specs(quick):
@@ -284,9 +314,12 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
         "figures": {**fid["figures"], **figs},
+        "mujoco": {k: v for k, v in mj.items() if k != "version"},
     }
+    if mj.get("version"):
+        summary["versions"]["mujoco"] = mj["version"]
     summary = _round(summary)
-    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "total_s": time.perf_counter() - started,
+    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "mujoco_s": t_mj, "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
@@ -375,8 +408,18 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
 
 
 def check(committed_dir: str | Path, quick: bool, scratch: str | Path, progress: bool = True,
-          workers: int = 2) -> list:
-    """Regenerate into ``scratch`` and compare with the summary.json in ``committed_dir``."""
+          workers: int = 2) -> tuple[list, list]:
+    """Regenerate into ``scratch`` and compare with the summary.json in ``committed_dir``.
+
+    Returns (differences, notes). Without MuJoCo here, the MuJoCo section is
+    not compared (a note says so) rather than reported as missing.
+    """
     committed = json.loads((Path(committed_dir) / "summary.json").read_text())
     fresh = generate(scratch, quick=quick, progress=progress, workers=workers)
-    return compare_summaries(fresh, committed)
+    notes = []
+    if not fresh.get("mujoco", {}).get("available", False) and committed.get("mujoco", {}).get("available", False):
+        notes.append(f"the MuJoCo section is not compared: {fresh['mujoco'].get('reason')}")
+        committed, fresh = dict(committed), dict(fresh)
+        committed.pop("mujoco")
+        fresh.pop("mujoco")
+    return compare_summaries(fresh, committed), notes

@@ -6,7 +6,7 @@ simulation runs: base, arms and plate from the URDF's visual geometry
 (through Pinocchio's MeshcatVisualizer loader), and the two rods of every
 parallelogram drawn where they really are, from B_i ± (w/2)·t_i to
 C_i ± (w/2)·t_i (the URDF's rod visuals ride on the equivalent rod's frame,
-which turns with the universal joint's tilt; see urdf/README.md).
+which turns with the universal joint's tilt; see urdf/r4_description/README.md).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from r4pin.description import ROD_RADIUS, urdf_string
 from r4pin.errors import InvalidInputError, R4Error
 from r4pin.params import N_LEGS, R4Params
 
-__all__ = ["Motion", "R4Scene", "require_meshcat", "rod_endpoints"]
+__all__ = ["Motion", "R4Scene", "require_meshcat", "rod_endpoints", "run_label"]
 
 _Y = np.array([0.0, 1.0, 0.0])
 
@@ -29,9 +29,29 @@ def require_meshcat():
     try:
         import meshcat  # noqa: F401
         import meshcat.geometry  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - meshcat is a dependency
-        raise R4Error("the viewer needs meshcat: pip install meshcat (or reinstall r4pin)") from exc
+    except ImportError as exc:
+        raise R4Error('the viewer needs meshcat, the viewer extra: pip install "r4pin[viewer]"') from exc
     return meshcat
+
+
+#: The command-line names of r4pin's controllers, plants and cases, by class name.
+_NAMES = {"DualSpace": "dual-space", "CartesianPID": "pid", "JointPID": "joint-pid",
+          "ComputedTorque": "computed-torque", "ClosedLoopModel": "closed-loop", "SimplifiedModel": "simplified",
+          "ParallelogramModel": "parallelogram", "Spiral": "spiral", "PickAndPlace": "pick-and-place"}
+
+
+def run_label(metadata) -> str:
+    """"controller on plant (case)" from a result's :class:`r4pin.SimulationMetadata`, in the CLI's words
+    (e.g. "dual-space on closed-loop (pick-and-place)"); other classes keep their own name."""
+
+    def name(description: str) -> str:
+        head = description.split("(", 1)[0].strip()
+        return _NAMES.get(head, head)
+
+    label = f"{name(metadata.controller)} on {name(metadata.plant)}"
+    if metadata.plant.startswith("SimplifiedModel(") and "itot=" in metadata.plant:
+        label += f" (Itot {metadata.plant.split('itot=', 1)[1].split(',')[0].split(')')[0]})"
+    return f"{label}, {name(metadata.trajectory)}"
 
 
 @dataclass(frozen=True)
