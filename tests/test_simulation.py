@@ -394,9 +394,9 @@ def test_cli_simulate_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, code, message", [
     (["--controller", "nope"], 2, "invalid choice"),
-    (["--substeps", "0"], 1, "substeps"),
-    (["--substeps", "two"], 2, "invalid int"),
-    (["--noise", "-1"], 1, "noise_std"),
+    (["--substeps", "0"], 2, "argument --substeps: expected a whole number >= 1"),  # argparse: before any work
+    (["--substeps", "two"], 2, "argument --substeps: expected a whole number"),
+    (["--noise", "-1"], 2, "argument --noise: expected a finite number >= 0"),
     (["--controller", "pid", "--kffa", "0.01"], 1, "kffa"),
     (["--plant", "closed-loop", "--itot", "0.01"], 1, "itot"),
 ])
