@@ -19,6 +19,8 @@ assert "site-packages" in r4pin.__file__, f"not the installed package: {r4pin.__
 failures, optional = [], []
 for info in pkgutil.walk_packages(r4pin.__path__, "r4pin."):
     name = info.name
+    if name.endswith(".__main__"):
+        continue
     try:
         importlib.import_module(name)
     except ModuleNotFoundError as exc:

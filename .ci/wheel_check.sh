@@ -7,12 +7,13 @@ repo="$(cd "$(dirname "$0")/.." && pwd)"
 work="$(mktemp -d -t r4pin-wheel-XXXXXX)"
 trap 'rm -rf "$work"' EXIT
 start=$(date +%s)
-"$repo/.venv/bin/pip" wheel -q --no-deps -w "$work/dist" "$repo"
+quiet() { { grep -v "^WARNING: Location '.*' is ignored" || true; } >&2; }  # pip's notes on this machine's indexes
+"$repo/.venv/bin/pip" wheel -q --no-deps -w "$work/dist" "$repo" 2> >(quiet)
 wheel="$(ls "$work"/dist/r4pin-*.whl)"
 echo "== wheel $(basename "$wheel"): its files"
 python3 -m zipfile -l "$wheel" | awk 'NR > 1 {print "  " $1}'
 python3 -m venv "$work/venv"
-"$work/venv/bin/pip" install -q "$wheel"
+"$work/venv/bin/pip" install -q "$wheel" 2> >(quiet)
 site="$("$work/venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 touch "$work/stamp"
 cd "$work"  # not the repository: only the installed package is importable
