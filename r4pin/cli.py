@@ -252,10 +252,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     progress = not args.no_progress
     if args.check:
-        committed = _report_out(args) if args.out or not (SHIPPED_SUMMARIES / "summary.json").exists() else None
-        if committed is None:  # an installed package: compare with the numbers it ships
+        # the committed numbers: --out, else those r4pin ships (the checkout's validation/reports, or their copy
+        # in an installed package)
+        if args.out:
+            committed = Path(args.out).expanduser().absolute()
+        else:
             committed = SHIPPED_SUMMARIES / "quick" if args.quick else SHIPPED_SUMMARIES
-        summary = Path(committed) / "summary.json"
+        summary = committed / "summary.json"
         if not summary.exists():
             print(f"r4pin report: error: no committed summary.json in {committed} to check against", file=sys.stderr)
             return 1
