@@ -68,6 +68,7 @@ __all__ = [
     "Friction",
     "TreeState",
     "ConstraintDynamicsSolution",
+    "KKT_SETTINGS",
     "assemble_tree",
     "point_closures",
     "closure_jacobian",
@@ -189,9 +190,8 @@ class ClosedLoopModel(LoopClosedTree):
         self._idx = np.array([self.model.idx_vs[self.model.getJointId(n)] for n in names])
         self._plate = self._idx[-3:]
         self._assembly = TreeAssembly(self.params, self._idx, self._idx)
-        #: Proximal settings for constraintDynamics: the closures are not
-        #: redundant, so mu = 0 and one iteration solve the KKT system exactly.
-        self.prox = pin.ProximalSettings(1e-12, 0.0, 1)
+        #: Proximal settings for constraintDynamics (KKT_SETTINGS)
+        self.prox = pin.ProximalSettings(*KKT_SETTINGS)
         nv = self.model.nv
         self._q, self._v, self._tau, self._zero = np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
         # for the float terms: the KKT factorisation constraintDynamics leaves in data (a reference,
@@ -452,6 +452,10 @@ class ClosedLoopModel(LoopClosedTree):
 
 
 _TOPOLOGY_NOTED: set = set()
+
+#: constraintDynamics settings (accuracy, μ, iterations) for the R4's four loops: they are not redundant,
+#: so μ = 0 and one iteration solve the KKT system exactly
+KKT_SETTINGS = (1e-12, 0.0, 1)
 
 
 def _generated_stepper(kernel: PlantKernel, h: float, substeps: int, robot):

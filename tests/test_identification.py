@@ -107,7 +107,7 @@ def test_form_a_recovers_the_dumbbell_robot_from_a_simulated_run(params):
     form = SimplifiedForm(params, coulomb_velocity=0.01)
     samples = exact_samples(result, plant, decimation=5)
     est = least_squares(form.columns(samples), form.lhs(samples), form.names)
-    truth = form.parameters_of(params, friction)  # Table 2's mass split: exact for dumbbells (R4-SPEC §2)
+    truth = form.parameters_of(params, friction)  # Table 2's mass split: exact for dumbbells (docs/model.md §2)
     assert np.max(np.abs(est.theta - truth) / truth) < max(est.condition_number, 1.0) * 1e-11
 
 

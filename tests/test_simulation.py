@@ -223,7 +223,7 @@ def test_generic_plant_path_matches_the_fast_path():
 
 
 def test_closed_loop_dumbbell_plant_reproduces_the_simplified_one():
-    """Spec §2: dumbbell forearms, no gravity = simplified model with Itot = 0.0093."""
+    """docs/model.md §2: dumbbell forearms, no gravity = simplified model with Itot = 0.0093."""
     closed_loop = pytest.importorskip("r4pin.closed_loop")
     full = closed_loop.ClosedLoopModel(P, gravity=False, forearm="dumbbell")
     move = PickAndPlace.paper()
@@ -394,9 +394,9 @@ def test_cli_simulate_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, code, message", [
     (["--controller", "nope"], 2, "invalid choice"),
-    (["--substeps", "0"], 1, "substeps"),
-    (["--substeps", "two"], 2, "invalid int"),
-    (["--noise", "-1"], 1, "noise_std"),
+    (["--substeps", "0"], 2, "argument --substeps: expected a whole number >= 1"),  # argparse: before any work
+    (["--substeps", "two"], 2, "argument --substeps: expected a whole number"),
+    (["--noise", "-1"], 2, "argument --noise: expected a finite number >= 0"),
     (["--controller", "pid", "--kffa", "0.01"], 1, "kffa"),
     (["--plant", "closed-loop", "--itot", "0.01"], 1, "itot"),
 ])

@@ -1,4 +1,4 @@
-"""Markdown of report section 4 (validation.capability_study's summary, key "capability")."""
+"""Markdown of report section 5 (validation.capability_study's summary, key "capability")."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def capability_headline(c: dict) -> str:
     return (f"Acceleration capability (closed-loop model, gravity on): {_f(four)} G in every direction at home "
             f"with four motors, {_f(home['worst_single_failure_g'])} G with the worst single motor failure; over "
             f"the workspace at least {_f(ws['cases']['4 motors']['min'])} G and "
-            f"{_f(ws['worst_single_failure']['min'])} G (section 4).")
+            f"{_f(ws['worst_single_failure']['min'])} G (section 5).")
 
 
 def render_capability(c: dict, number: int = 4) -> list[str]:

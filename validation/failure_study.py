@@ -1,4 +1,4 @@
-"""Report section 4.6: a motor fails during the cycle (summary key "failure").
+"""Report section 5.6: a motor fails during the cycle (summary key "failure").
 
 On the closed-loop plant (gravity on), motor k stops giving torque at t_f
 (free-swinging: its rotor and arm still move, its encoder still reads;
@@ -59,7 +59,7 @@ def _metrics(result, t_f: float, stops, window) -> dict:
 
 
 def failure_part(quick: bool) -> dict:
-    """Numbers (JSON-able dict) of section 4.6."""
+    """Numbers (JSON-able dict) of section 5.6."""
     params = r4pin.R4Params()
     summary = {"detection_delay_s": DETECTION_DELAY, "stop_margin_mm": 1e3 * STOP_MARGIN, "cases": {}}
     for name, trajectory, t_f, duration, window in _cases(quick):
@@ -89,7 +89,7 @@ def failure_part(quick: bool) -> dict:
     return summary
 
 
-def render_failure(f: dict, number: str = "4.6") -> list[str]:
+def render_failure(f: dict, number: str = "5.6") -> list[str]:
     """The subsection's markdown lines (every number from ``f``, the summary's "failure")."""
     delay = 1e3 * f["detection_delay_s"]
     lines = [f"### {number} A motor fails during the cycle", "",

@@ -7,7 +7,7 @@ split with gravity and motor friction): ``params``, ``forward_dynamics`` and
 through r4pin's (numpy) kinematics, so it is slow at 10 kHz;
 :func:`dumbbell_realisation` gives the same dynamics as a
 :class:`r4pin.ClosedLoopModel` with dumbbell forearms (the mass split is
-exact for them, R4-SPEC.md §2), which runs on the closed-loop model's fast path.
+exact for them, docs/model.md §2), which runs on the closed-loop model's fast path.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Regressors of the reduced equation Jmᵀ·τ = Y(x, ẋ, ẍ)·θ (R4-SPEC.md §2).
+"""Regressors of the reduced equation Jmᵀ·τ = Y(x, ẋ, ẍ)·θ (docs/model.md §2).
 
 Only the three plate-moving combinations Jmᵀ·τ of the four motor torques
 carry dynamics (the fourth direction, null(Jmᵀ), is an internal load that
@@ -11,7 +11,7 @@ moves nothing), so every sample gives three equations. Two parametrisations:
   approximation (gravity stays exact: a uniform rod's weight splits evenly).
 - :class:`TreeForm` (form b), the closed-loop model's rigid-body parameters:
   Pinocchio's joint-torque regressor projected on the plate coordinates,
-  Sᵀ·Y_tree(q, S·ẋ, S·ẍ + a₀) (10 parameters a body, R4-SPEC.md §2's
+  Sᵀ·Y_tree(q, S·ẋ, S·ẍ + a₀) (10 parameters a body, docs/model.md §2's
   closed-loop equation), plus one armature column a motor. Exact for the
   closed-loop model.
 
