@@ -25,7 +25,16 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._generated.r4_tree_terms import JOINTS, N_PARAMETERS, NQ, NV, PARAMETERS_PER_JOINT, reduced_terms
+from ._generated.r4_tree_terms import (
+    ARMATURE,
+    GRAVITY,
+    JOINTS,
+    N_PARAMETERS,
+    NQ,
+    NV,
+    PARAMETERS_PER_JOINT,
+    reduced_terms,
+)
 from .errors import InvalidInputError, ModelFileError
 
 __all__ = ["reduced_terms", "model_parameters", "r4_topology_mismatch", "N_PARAMETERS", "JOINTS"]
@@ -82,6 +91,6 @@ def model_parameters(model: pin.Model) -> np.ndarray:
         p[k + 13:k + 16] = inertia.lever
         p[k + 16:k + 22] = rot[0, 0], rot[1, 0], rot[1, 1], rot[2, 0], rot[2, 1], rot[2, 2]
         k += PARAMETERS_PER_JOINT
-    p[k:k + model.nv] = model.armature
-    p[k + model.nv:] = model.gravity.linear
+    p[ARMATURE:ARMATURE + model.nv] = model.armature
+    p[GRAVITY:GRAVITY + 3] = model.gravity.linear
     return p

@@ -53,8 +53,8 @@ fi
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-step "generate (trace crba and rnea)" "$generator" "$urdf" "$work/terms.c" "$work/terms.json"
-step "translate (C to numba Python)" python3 "$here/translate.py" "$work/terms.c" "$work/terms.json" "$work/out.py"
+step "generate (trace crba and rnea)" "$generator" "$urdf" "$work"
+step "translate (C to numba Python)" python3 "$here/translate.py" "$work" "$work/out.py"
 mkdir -p "$(dirname "$output")"
 mv "$work/out.py" "$output"
 echo "regenerate.sh: wrote $output ($(wc -l < "$output") lines)" >&2

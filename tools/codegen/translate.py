@@ -1,18 +1,24 @@
 """Translate the generator's straight-line C into a numba-compilable Python module.
 
-    python3 translate.py GENERATED.c GENERATED.json OUT.py
+    python3 translate.py GENERATED_DIR OUT.py
 
-Mechanical and deterministic: every C statement ``v[k] = expr;`` or ``y[k] = expr;``
-becomes one Python assignment with the same operations in the same order (so the
-same floating-point results): temporaries v[k] become scalar locals ``t{k}``, the
-outputs y[k] the caller's ``out[k]``, and the inputs x[k] the argument each index
-falls in (p, q, v, s, a0, by the layout in GENERATED.json), read once into a local
-(p[45] → p45, s[3, 1] → s3_1, a0[7] → a0_7) at the top. CppAD's conditional
-expressions, which CppADCodeGen prints as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
+GENERATED_DIR holds what generate_tree_terms wrote: terms.json and one branch_<k>.c per
+branch structure. Each C file becomes one function ``_branch_<k>(p, q, v, s, a0, out,
+jp, jv)`` that adds a branch's share of M and h to ``out``, jp and jv being where the
+branch's joint parameters start in p and its joints in q, v, S, a0; ``reduced_terms``
+zeroes ``out`` and calls them once per branch (the offsets in global tuples ``_BRANCHES_<k>``).
+
+Mechanical and deterministic: every C statement ``v[k] = expr;`` becomes one Python
+assignment with the same operations in the same order (so the same floating-point
+results): temporaries v[k] become scalar locals ``t{k}``, outputs ``y[k] = expr;``
+become ``out[k] += expr``, and each input element x[i] used is read once into a
+local at the top (p[jp + 45] → p45, s[jv + 3, 1] → s3_1, a0[jv + 7] → a0_7 ...),
+which halves numba's compile time against indexing at every use. CppAD's
+conditional expressions, printed as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
 (Pinocchio's max(m1 + m2, eps) when it adds two inertias), become
 ``tk = e1 if a < b else e2``: a select, no control flow. Integer literals become
-float literals (C would convert them; Python's int/int division would not match
-otherwise). Anything outside this small grammar stops the translation with an error.
+float literals (C would convert them; Python's int/int division would not match).
+Anything outside this small grammar stops the translation with an error.
 Standard library only.
 """
 
@@ -26,7 +32,7 @@ from pathlib import Path
 
 LINE_LENGTH = 120
 INDENT = "    "
-FUNCTIONS = {"cos": "math.cos", "sin": "math.sin"}  # every C function crba/rnea can produce here
+FUNCTIONS = {"cos": "math.cos", "sin": "math.sin"}  # every C function crba/rnea produce on these joints
 STATEMENT = re.compile(r"^\s*(?P<array>[vy])\[(?P<index>\d+)\] = (?P<expr>.+);\s*$")
 CONDITION = re.compile(r"^\s*if\( (?P<left>.+?) (?P<op><=|>=|==|!=|<|>) (?P<right>.+) \) \{\s*$")
 TOKEN = re.compile(
@@ -44,7 +50,10 @@ checks that this file is what the generator emits. See tools/codegen/README.md.
 
 Only the tree's topology (JOINTS: names, joint types, parents, in Pinocchio's order) is baked in;
 every numeric property of the model is an input (the parameter vector p, read from a parsed
-pin.Model by :func:`r4pin.tree_terms.model_parameters`).
+pin.Model by :func:`r4pin.tree_terms.model_parameters`). The base is fixed, so the terms are
+sums over the tree's branches (the subtrees on the base: a mass matrix block-diagonal over
+them, an rnea that never couples them); each branch structure was traced once, on a model of
+that branch alone, into one ``_branch_<k>`` function.
 """
 
 import math
@@ -56,8 +65,11 @@ PINOCCHIO_VERSION = "{pinocchio}"
 #: Length of the parameter vector p.
 N_PARAMETERS = {n_parameters}
 #: Numbers of p per joint: placement rotation (9, row-major) and translation (3), inertia mass (1),
-#: lever (3) and rotational inertia about the centre of mass (6: Ixx, Iyx, Iyy, Izx, Izy, Izz).
+#: lever (3) and rotational inertia about the centre of mass (6: Ixx, Iyx, Iyy, Izx, Izy, Izz);
+#: the joints' are followed by the armature (NV) at p[ARMATURE:] and gravity (3) at p[GRAVITY:].
 PARAMETERS_PER_JOINT = {parameters_per_joint}
+ARMATURE = {armature}
+GRAVITY = {gravity}
 NQ = {nq}
 NV = {nv}
 #: The topology the code is valid for, joints 1 .. njoints-1 in Pinocchio's order:
@@ -65,35 +77,59 @@ NV = {nv}
 JOINTS = (
 {joints}
 )
+'''
 
+REDUCED_TERMS = '''
 
 @njit(cache=True, error_model="numpy")
 def reduced_terms(p, q, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 
     Args:
-        p: ({n_parameters},) model parameters (see PARAMETERS_PER_JOINT; then the armature (NV),
-            then gravity's linear part (3) [m/s²]).
+        p: ({n_parameters},) model parameters (see PARAMETERS_PER_JOINT, ARMATURE, GRAVITY) [SI].
         q, v: ({nq},), ({nv},) tree configuration [rad, m] and velocity, Pinocchio's order.
         s: ({nv}, 3) velocity basis S (v = S·ẋ).
         a0: ({nv},) tree acceleration at ẍ = 0 (Ṡ·ẋ).
         out: (9,) written with [M00, M01, M02, M11, M12, M22, h0, h1, h2] [kg], [N].
     """
+    out[:] = 0.0
 '''
 
 
-def input_element(index: int, inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(local name, argument element) of input x[index], e.g. ("s3_1", "s[3, 1]")."""
-    for name, (start, stop) in inputs.items():
-        if start <= index < stop:
-            k = index - start
-            if name == "s":
-                return f"s{k // 3}_{k % 3}", f"s[{k // 3}, {k % 3}]"
-            return (f"{name}_{k}" if name[-1].isdigit() else f"{name}{k}"), f"{name}[{k}]"
-    raise ValueError(f"x[{index}] is outside every input range {inputs}")
+class Inputs:
+    """Where a branch function finds input x[i] of its C source."""
+
+    def __init__(self, structure: dict, meta: dict):
+        self.blocks = structure["inputs"]
+        self.joints = structure["joints"]
+        self.per_joint = meta["parameters_per_joint"]
+        self.armature, self.gravity = meta["armature"], meta["gravity"]
+
+    def element(self, index: int) -> tuple[str, str]:
+        """(local name, element of an argument) of x[index], e.g. ("s3_1", "s[jv + 3, 1]")."""
+        for name, (start, stop) in self.blocks.items():
+            if start <= index < stop:
+                return self._element(name, index - start)
+        raise ValueError(f"x[{index}] is outside every input range {self.blocks}")
+
+    def _element(self, name: str, k: int) -> tuple[str, str]:
+        local, element = self._indexed(name, k)
+        return local, element.replace(" + 0]", "]").replace(" + 0,", ",")
+
+    def _indexed(self, name: str, k: int) -> tuple[str, str]:
+        if name == "p":
+            n_joint = self.per_joint * self.joints
+            if k < n_joint:
+                return f"p{k}", f"p[jp + {k}]"
+            if k < n_joint + self.joints:
+                return f"armature{k - n_joint}", f"p[jv + {self.armature + k - n_joint}]"
+            return f"gravity{k - n_joint - self.joints}", f"p[{self.gravity + k - n_joint - self.joints}]"
+        if name == "s":
+            return f"s{k // 3}_{k % 3}", f"s[jv + {k // 3}, {k % 3}]"
+        return (f"a0_{k}" if name == "a0" else f"{name}{k}"), f"{name}[jv + {k}]"
 
 
-def translate_expression(expr: str, inputs: dict[str, list[int]]) -> list[str]:
+def translate_expression(expr: str, inputs: Inputs) -> list[str]:
     """The Python tokens of one C expression."""
     tokens, pos = [], 0
     while pos < len(expr):
@@ -102,7 +138,7 @@ def translate_expression(expr: str, inputs: dict[str, list[int]]) -> list[str]:
             raise ValueError(f"cannot translate {expr[pos:pos + 40]!r} in {expr[:80]!r}")
         pos = m.end()
         if m["ref"] == "x":
-            tokens.append(input_element(int(m["index"]), inputs)[0])
+            tokens.append(inputs.element(int(m["index"]))[0])
         elif m["ref"] == "v":
             tokens.append(f"t{m['index']}")
         elif m["number"] is not None:
@@ -134,14 +170,14 @@ def join(tokens: list[str]) -> str:
     return out
 
 
-def wrap(target: str, source: str) -> list[str]:
-    """``target = source`` as lines of at most LINE_LENGTH, broken before binary operators."""
-    line = f"{INDENT}{target} = {source}"
+def wrap(target: str, operator: str, source: str) -> list[str]:
+    """``target operator source`` as lines of at most LINE_LENGTH, broken before binary operators."""
+    line = f"{INDENT}{target} {operator} {source}"
     if len(line) <= LINE_LENGTH:
         return [line]
-    lines, current = [], f"{INDENT}{target} = ("
+    lines, current = [], f"{INDENT}{target} {operator} ("
     for piece in re.split(r"(?= [-+*/] )", source):
-        if len(current) + len(piece) > LINE_LENGTH and current.strip() not in (f"{target} = (", ""):
+        if len(current) + len(piece) > LINE_LENGTH and not current.endswith("("):
             lines.append(current)
             current = INDENT * 2 + piece.lstrip()
         else:
@@ -150,60 +186,84 @@ def wrap(target: str, source: str) -> list[str]:
     return lines
 
 
-def statement(line: str, inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(Python target, Python expression) of one C assignment."""
+def statement(line: str, inputs: Inputs) -> tuple[str, str, str]:
+    """(Python target, operator, Python expression) of one C assignment."""
     m = STATEMENT.match(line)
     if m is None:
         raise ValueError(f"not a straight-line statement: {line!r}")
-    target = f"t{m['index']}" if m["array"] == "v" else f"out[{m['index']}]"
-    return target, join(translate_expression(m["expr"], inputs))
+    if m["array"] == "v":
+        return f"t{m['index']}", "=", join(translate_expression(m["expr"], inputs))
+    return f"out[{m['index']}]", "+=", join(translate_expression(m["expr"], inputs))
 
 
-def conditional(lines: list[str], inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(target, ``e1 if a OP b else e2``) of a five-line C conditional assignment."""
+def conditional(lines: list[str], inputs: Inputs) -> tuple[str, str, str]:
+    """(target, "=", ``e1 if a OP b else e2``) of a five-line C conditional assignment."""
     m = CONDITION.match(lines[0])
-    (target, first), (other, second) = statement(lines[1], inputs), statement(lines[3], inputs)
-    if m is None or lines[2].strip() != "} else {" or lines[4].strip() != "}" or target != other:
+    (target, op, first), (other, _, second) = statement(lines[1], inputs), statement(lines[3], inputs)
+    if m is None or lines[2].strip() != "} else {" or lines[4].strip() != "}" or target != other or op != "=":
         raise ValueError(f"not a conditional assignment: {lines!r}")
     left, right = (join(translate_expression(m[k], inputs)) for k in ("left", "right"))
-    return target, f"{first} if {left} {m['op']} {right} else {second}"
+    return target, op, f"{first} if {left} {m['op']} {right} else {second}"
 
 
-def translate(c_source: str, meta: dict) -> str:
-    """The whole Python module for the generated C and its metadata."""
-    inputs = meta["inputs"]
+def branch_function(name: str, c_source: str, inputs: Inputs, n_outputs: int, names: list[str]) -> str:
+    """The Python source of one branch function."""
     lines = [line for line in c_source.splitlines() if line.strip() and not line.strip().startswith("//")]
     body, k = [], 0
     while k < len(lines):
         if lines[k].lstrip().startswith("if("):
-            target, source = conditional(lines[k:k + 5], inputs)
+            target, op, source = conditional(lines[k:k + 5], inputs)
             k += 5
         else:
-            target, source = statement(lines[k], inputs)
+            target, op, source = statement(lines[k], inputs)
             k += 1
-        body += wrap(target, source)
-    # every input element used is read once, into a local, before the arithmetic: numba then
-    # types and lowers one array read per element instead of one per use (half the compile time)
-    used = sorted({int(k) for k in re.findall(r"\bx\[(\d+)\]", c_source)})
-    reads = [f"{INDENT}{local} = {element}" for local, element in (input_element(k, inputs) for k in used)]
-    outputs = {int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M)}
-    if outputs != set(range(meta["n_outputs"])):
-        raise ValueError(f"the C source sets outputs {sorted(outputs)}, expected 0 .. {meta['n_outputs'] - 1}")
-    joints = "\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
-                       for j in meta["joints"])
-    header = HEADER.format(joints=joints, **{k: meta[k] for k in (
-        "pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "nq", "nv")})
-    return header + "\n".join(reads + body) + "\n"
+        body += wrap(target, op, source)
+    outputs = sorted(int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M))
+    if outputs != list(range(n_outputs)):
+        raise ValueError(f"{name}: the C source sets outputs {outputs}, expected each of 0 .. {n_outputs - 1} once")
+    used = sorted({int(i) for i in re.findall(r"\bx\[(\d+)\]", c_source)})
+    reads = [f"{INDENT}{local} = {element}" for local, element in map(inputs.element, used)]
+    doc = (f'{INDENT}"""Add to out the share of M and h of a branch of {inputs.joints} joints (the ones from\n'
+           f"{INDENT}{', '.join(names)}): its joint parameters start at p[jp], its joints at q[jv].\"\"\"")
+    return "\n".join(["\n\n@njit(cache=True, error_model=\"numpy\")",
+                      f"def {name}(p, q, v, s, a0, out, jp, jv):", doc] + reads + body) + "\n"
+
+
+def translate(folder: Path) -> str:
+    """The whole Python module for the generator's output folder."""
+    meta = json.loads((folder / "terms.json").read_text())
+    joints = meta["joints"]
+    header = HEADER.format(
+        joints="\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
+                         for j in joints),
+        **{k: meta[k] for k in ("pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "armature",
+                                "gravity", "nq", "nv")})
+    functions = []
+    for k, structure in enumerate(meta["structures"]):
+        users = [b for b in meta["branches"] if b["structure"] == k]
+        names = [joints[b["first_joint"] - 1]["name"] for b in users]
+        functions.append(branch_function(f"_branch_{k}", (folder / structure["source"]).read_text(),
+                                         Inputs(structure, meta), meta["n_outputs"], names))
+    # offsets in global tuples, iterated at run time: literal arguments would make numba compile one
+    # specialisation of a branch function per call
+    offsets, calls = [], []
+    for k in range(len(meta["structures"])):
+        users = [b for b in meta["branches"] if b["structure"] == k]
+        starts = ", ".join(joints[b["first_joint"] - 1]["name"] for b in users)
+        pairs = ", ".join(f"({b['parameters']}, {b['idx_v']})" for b in users) + ("," if len(users) == 1 else "")
+        offsets.append(f"#: (jp, jv) of each branch of _branch_{k}: the ones from {starts}\n_BRANCHES_{k} = ({pairs})")
+        calls.append(f"{INDENT}for jp, jv in _BRANCHES_{k}:\n{INDENT * 2}_branch_{k}(p, q, v, s, a0, out, jp, jv)")
+    return (header + "".join(functions) + "\n\n" + "\n".join(offsets) + "\n"
+            + REDUCED_TERMS.format(**{k: meta[k] for k in ("n_parameters", "nq", "nv")}) + "\n".join(calls) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("c_source", type=Path)
-    parser.add_argument("metadata", type=Path)
+    parser.add_argument("generated", type=Path, help="the generator's output folder")
     parser.add_argument("output", type=Path)
     args = parser.parse_args(argv)
     try:
-        text = translate(args.c_source.read_text(), json.loads(args.metadata.read_text()))
+        text = translate(args.generated)
     except ValueError as exc:
         print(f"translate.py: {exc}", file=sys.stderr)
         return 1
