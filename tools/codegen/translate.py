@@ -3,17 +3,20 @@
     python3 translate.py GENERATED_DIR OUT.py
 
 GENERATED_DIR holds what generate_tree_terms wrote: terms.json and one branch_<k>.c per
-branch structure. Each C file becomes one function ``_branch_<k>(p, q, v, s, a0, out,
-jp, jv)`` that adds a branch's share of M and h to ``out``, jp and jv being where the
-branch's joint parameters start in p and its joints in q, v, S, a0; ``reduced_terms``
-zeroes ``out`` and calls them once per branch (the offsets in global tuples ``_BRANCHES_<k>``).
+branch structure (the subtrees on the fixed base: an R4 leg, the plate's chain). The
+module's ``reduced_terms`` runs the code of every branch in turn, in Pinocchio's joint
+order, each with its own inputs, and sums the branches' shares of M and h. One flat
+function rather than a function called per branch: compiling it takes numba three to
+four times longer, but LLVM then vectorises across the four identical legs and a call
+costs about 30 % less.
 
 Mechanical and deterministic: every C statement ``v[k] = expr;`` becomes one Python
 assignment with the same operations in the same order (so the same floating-point
-results): temporaries v[k] become scalar locals ``t{k}``, outputs ``y[k] = expr;``
-become ``out[k] += expr``, and each input element x[i] used is read once into a
-local at the top (p[jp + 45] → p45, s[jv + 3, 1] → s3_1, a0[jv + 7] → a0_7 ...),
-which halves numba's compile time against indexing at every use. CppAD's
+results): temporaries v[k] become scalar locals ``t{k}``, a branch's outputs
+``y[k] = expr;`` are added to locals ``y{k}`` stored into ``out`` at the end, and each
+input element used is read once into a local at the top (p[111] → p111,
+s[3, 1] → s3_1, a0[7] → a0_7 ...), which halves numba's compile time against
+indexing at every use. CppAD's
 conditional expressions, printed as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
 (Pinocchio's max(m1 + m2, eps) when it adds two inertias), become
 ``tk = e1 if a < b else e2``: a select, no control flow. Integer literals become
@@ -53,7 +56,7 @@ every numeric property of the model is an input (the parameter vector p, read fr
 pin.Model by :func:`r4pin.tree_terms.model_parameters`). The base is fixed, so the terms are
 sums over the tree's branches (the subtrees on the base: a mass matrix block-diagonal over
 them, an rnea that never couples them); each branch structure was traced once, on a model of
-that branch alone, into one ``_branch_<k>`` function.
+that branch alone, and its code runs here once per branch with that branch's inputs.
 """
 
 import math
@@ -92,41 +95,40 @@ def reduced_terms(p, q, v, s, a0, out):
         a0: ({nv},) tree acceleration at ẍ = 0 (Ṡ·ẋ).
         out: (9,) written with [M00, M01, M02, M11, M12, M22, h0, h1, h2] [kg], [N].
     """
-    out[:] = 0.0
 '''
 
 
 class Inputs:
-    """Where a branch function finds input x[i] of its C source."""
+    """Where the code of one branch finds input x[i] of its C source in the whole tree's arrays."""
 
-    def __init__(self, structure: dict, meta: dict):
+    def __init__(self, structure: dict, branch: dict, meta: dict):
         self.blocks = structure["inputs"]
         self.joints = structure["joints"]
         self.per_joint = meta["parameters_per_joint"]
         self.armature, self.gravity = meta["armature"], meta["gravity"]
+        self.jp, self.jv = branch["parameters"], branch["idx_v"]
 
     def element(self, index: int) -> tuple[str, str]:
-        """(local name, element of an argument) of x[index], e.g. ("s3_1", "s[jv + 3, 1]")."""
+        """(local name, element of an argument) of x[index], e.g. ("s3_1", "s[3, 1]")."""
         for name, (start, stop) in self.blocks.items():
             if start <= index < stop:
                 return self._element(name, index - start)
         raise ValueError(f"x[{index}] is outside every input range {self.blocks}")
 
     def _element(self, name: str, k: int) -> tuple[str, str]:
-        local, element = self._indexed(name, k)
-        return local, element.replace(" + 0]", "]").replace(" + 0,", ",")
-
-    def _indexed(self, name: str, k: int) -> tuple[str, str]:
         if name == "p":
             n_joint = self.per_joint * self.joints
             if k < n_joint:
-                return f"p{k}", f"p[jp + {k}]"
-            if k < n_joint + self.joints:
-                return f"armature{k - n_joint}", f"p[jv + {self.armature + k - n_joint}]"
-            return f"gravity{k - n_joint - self.joints}", f"p[{self.gravity + k - n_joint - self.joints}]"
+                i = self.jp + k
+            elif k < n_joint + self.joints:
+                i = self.armature + self.jv + k - n_joint
+            else:
+                i = self.gravity + k - n_joint - self.joints
+            return f"p{i}", f"p[{i}]"
         if name == "s":
-            return f"s{k // 3}_{k % 3}", f"s[jv + {k // 3}, {k % 3}]"
-        return (f"a0_{k}" if name == "a0" else f"{name}{k}"), f"{name}[jv + {k}]"
+            return f"s{self.jv + k // 3}_{k % 3}", f"s[{self.jv + k // 3}, {k % 3}]"
+        i = self.jv + k
+        return (f"a0_{i}" if name == "a0" else f"{name}{i}"), f"{name}[{i}]"
 
 
 def translate_expression(expr: str, inputs: Inputs) -> list[str]:
@@ -191,23 +193,22 @@ def statement(line: str, inputs: Inputs) -> tuple[str, str, str]:
     m = STATEMENT.match(line)
     if m is None:
         raise ValueError(f"not a straight-line statement: {line!r}")
-    if m["array"] == "v":
-        return f"t{m['index']}", "=", join(translate_expression(m["expr"], inputs))
-    return f"out[{m['index']}]", "+=", join(translate_expression(m["expr"], inputs))
+    target = f"t{m['index']}" if m["array"] == "v" else f"y{m['index']}"
+    return target, "=", join(translate_expression(m["expr"], inputs))
 
 
 def conditional(lines: list[str], inputs: Inputs) -> tuple[str, str, str]:
     """(target, "=", ``e1 if a OP b else e2``) of a five-line C conditional assignment."""
     m = CONDITION.match(lines[0])
     (target, op, first), (other, _, second) = statement(lines[1], inputs), statement(lines[3], inputs)
-    if m is None or lines[2].strip() != "} else {" or lines[4].strip() != "}" or target != other or op != "=":
+    if m is None or lines[2].strip() != "} else {" or lines[4].strip() != "}" or target != other:
         raise ValueError(f"not a conditional assignment: {lines!r}")
     left, right = (join(translate_expression(m[k], inputs)) for k in ("left", "right"))
     return target, op, f"{first} if {left} {m['op']} {right} else {second}"
 
 
-def branch_function(name: str, c_source: str, inputs: Inputs, n_outputs: int, names: list[str]) -> str:
-    """The Python source of one branch function."""
+def branch_code(c_source: str, inputs: Inputs, n_outputs: int, first: bool) -> tuple[list[str], set[tuple[str, str]]]:
+    """(lines of Python, input reads they need) running one branch's C and adding its outputs to y0, y1 ..."""
     lines = [line for line in c_source.splitlines() if line.strip() and not line.strip().startswith("//")]
     body, k = [], 0
     while k < len(lines):
@@ -217,16 +218,20 @@ def branch_function(name: str, c_source: str, inputs: Inputs, n_outputs: int, na
         else:
             target, op, source = statement(lines[k], inputs)
             k += 1
+        if target.startswith("y") and not first:
+            op = "+="
         body += wrap(target, op, source)
     outputs = sorted(int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M))
     if outputs != list(range(n_outputs)):
-        raise ValueError(f"{name}: the C source sets outputs {outputs}, expected each of 0 .. {n_outputs - 1} once")
-    used = sorted({int(i) for i in re.findall(r"\bx\[(\d+)\]", c_source)})
-    reads = [f"{INDENT}{local} = {element}" for local, element in map(inputs.element, used)]
-    doc = (f'{INDENT}"""Add to out the share of M and h of a branch of {inputs.joints} joints (the ones from\n'
-           f"{INDENT}{', '.join(names)}): its joint parameters start at p[jp], its joints at q[jv].\"\"\"")
-    return "\n".join(["\n\n@njit(cache=True, error_model=\"numpy\")",
-                      f"def {name}(p, q, v, s, a0, out, jp, jv):", doc] + reads + body) + "\n"
+        raise ValueError(f"the C source sets outputs {outputs}, expected each of 0 .. {n_outputs - 1} once")
+    reads = {inputs.element(int(i)) for i in re.findall(r"\bx\[(\d+)\]", c_source)}
+    return body, reads
+
+
+def read_order(read: tuple[str, str]) -> tuple:
+    """Sort key of an input read: by argument, then index."""
+    name, index = re.match(r"(\w+)\[(.*)\]", read[1]).groups()
+    return ("p", "q", "v", "s", "a0").index(name), tuple(int(i) for i in index.split(", "))
 
 
 def translate(folder: Path) -> str:
@@ -238,23 +243,17 @@ def translate(folder: Path) -> str:
                          for j in joints),
         **{k: meta[k] for k in ("pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "armature",
                                 "gravity", "nq", "nv")})
-    functions = []
-    for k, structure in enumerate(meta["structures"]):
-        users = [b for b in meta["branches"] if b["structure"] == k]
-        names = [joints[b["first_joint"] - 1]["name"] for b in users]
-        functions.append(branch_function(f"_branch_{k}", (folder / structure["source"]).read_text(),
-                                         Inputs(structure, meta), meta["n_outputs"], names))
-    # offsets in global tuples, iterated at run time: literal arguments would make numba compile one
-    # specialisation of a branch function per call
-    offsets, calls = [], []
-    for k in range(len(meta["structures"])):
-        users = [b for b in meta["branches"] if b["structure"] == k]
-        starts = ", ".join(joints[b["first_joint"] - 1]["name"] for b in users)
-        pairs = ", ".join(f"({b['parameters']}, {b['idx_v']})" for b in users) + ("," if len(users) == 1 else "")
-        offsets.append(f"#: (jp, jv) of each branch of _branch_{k}: the ones from {starts}\n_BRANCHES_{k} = ({pairs})")
-        calls.append(f"{INDENT}for jp, jv in _BRANCHES_{k}:\n{INDENT * 2}_branch_{k}(p, q, v, s, a0, out, jp, jv)")
-    return (header + "".join(functions) + "\n\n" + "\n".join(offsets) + "\n"
-            + REDUCED_TERMS.format(**{k: meta[k] for k in ("n_parameters", "nq", "nv")}) + "\n".join(calls) + "\n")
+    sources = [(folder / structure["source"]).read_text() for structure in meta["structures"]]
+    body, reads = [], set()
+    for k, branch in enumerate(meta["branches"]):
+        inputs = Inputs(meta["structures"][branch["structure"]], branch, meta)
+        code, needed = branch_code(sources[branch["structure"]], inputs, meta["n_outputs"], first=k == 0)
+        body += [f"{INDENT}# the branch from {joints[branch['first_joint'] - 1]['name']}"] + code
+        reads |= needed
+    read_lines = [f"{INDENT}{local} = {element}" for local, element in sorted(reads, key=read_order)]
+    stores = [f"{INDENT}out[{k}] = y{k}" for k in range(meta["n_outputs"])]
+    return (header + REDUCED_TERMS.format(**{k: meta[k] for k in ("n_parameters", "nq", "nv")})
+            + "\n".join(read_lines + body + stores) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
