@@ -242,3 +242,19 @@ def test_bad_arguments():
     model.gravity = pin.Motion(np.array([0.0, 0.0, -9.81]), np.array([0.0, 0.0, 1.0]))
     with pytest.raises(InvalidInputError, match="angular"):
         model_parameters(model)
+
+
+def test_rotor_inertia_enters_as_pinocchio_armature(rng):
+    """The closed-loop model's Iact (model.armature on the motors) adds exactly Sᵀ·diag(armature)·S to M and
+    Sᵀ·(armature ∘ a₀) to h: Pinocchio 4.1's crba and rnea both include model.armature."""
+    plant = r4pin.ClosedLoopModel(R4Params())
+    assert np.count_nonzero(plant.model.armature) == 4
+    bare = pin.Model(plant.model)
+    bare.armature = np.zeros(bare.nv)
+    q, v, s, a0 = arbitrary_inputs(plant.model, rng)
+    m, h = generated(model_parameters(plant.model), q, v, s, a0)
+    m0, h0 = generated(model_parameters(bare), q, v, s, a0)
+    arm = plant.model.armature
+    scale_m, scale_h = scales(plant.model, plant.model.createData(), q, v, s, a0)
+    assert np.max(np.abs(m - m0 - s.T @ np.diag(arm) @ s) / scale_m) < RTOL
+    assert np.max(np.abs(h - h0 - s.T @ (arm * a0)) / scale_h) < RTOL
