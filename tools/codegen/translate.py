@@ -1,18 +1,27 @@
 """Translate the generator's straight-line C into a numba-compilable Python module.
 
-    python3 translate.py GENERATED.c GENERATED.json OUT.py
+    python3 translate.py GENERATED_DIR OUT.py
 
-Mechanical and deterministic: every C statement ``v[k] = expr;`` or ``y[k] = expr;``
-becomes one Python assignment with the same operations in the same order (so the
-same floating-point results): temporaries v[k] become scalar locals ``t{k}``, the
-outputs y[k] the caller's ``out[k]``, and the inputs x[k] the argument each index
-falls in (p, q, v, s, a0, by the layout in GENERATED.json), read once into a local
-(p[45] → p45, s[3, 1] → s3_1, a0[7] → a0_7) at the top. CppAD's conditional
-expressions, which CppADCodeGen prints as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
+GENERATED_DIR holds what generate_tree_terms wrote: terms.json and one branch_<k>.c per
+branch structure (the subtrees on the fixed base: an R4 leg, the plate's chain). The
+module's ``reduced_terms`` runs the code of every branch in turn, in Pinocchio's joint
+order, each with its own inputs, and sums the branches' shares of M and h. One flat
+function rather than a function called per branch: compiling it takes numba three to
+four times longer, but LLVM then vectorises across the four identical legs and a call
+costs about 30 % less.
+
+Mechanical and deterministic: every C statement ``v[k] = expr;`` becomes one Python
+assignment with the same operations in the same order (so the same floating-point
+results): temporaries v[k] become scalar locals ``t{k}``, a branch's outputs
+``y[k] = expr;`` are added to locals ``y{k}`` stored into ``out`` at the end, and each
+input element used is read once into a local at the top (p[111] → p111,
+s[3, 1] → s3_1, a0[7] → a0_7 ...), which halves numba's compile time against
+indexing at every use. CppAD's
+conditional expressions, printed as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
 (Pinocchio's max(m1 + m2, eps) when it adds two inertias), become
 ``tk = e1 if a < b else e2``: a select, no control flow. Integer literals become
-float literals (C would convert them; Python's int/int division would not match
-otherwise). Anything outside this small grammar stops the translation with an error.
+float literals (C would convert them; Python's int/int division would not match).
+Anything outside this small grammar stops the translation with an error.
 Standard library only.
 """
 
@@ -26,7 +35,7 @@ from pathlib import Path
 
 LINE_LENGTH = 120
 INDENT = "    "
-FUNCTIONS = {"cos": "math.cos", "sin": "math.sin"}  # every C function crba/rnea can produce here
+FUNCTIONS = {"cos": "math.cos", "sin": "math.sin"}  # every C function crba/rnea produce on these joints
 STATEMENT = re.compile(r"^\s*(?P<array>[vy])\[(?P<index>\d+)\] = (?P<expr>.+);\s*$")
 CONDITION = re.compile(r"^\s*if\( (?P<left>.+?) (?P<op><=|>=|==|!=|<|>) (?P<right>.+) \) \{\s*$")
 TOKEN = re.compile(
@@ -44,7 +53,10 @@ checks that this file is what the generator emits. See tools/codegen/README.md.
 
 Only the tree's topology (JOINTS: names, joint types, parents, in Pinocchio's order) is baked in;
 every numeric property of the model is an input (the parameter vector p, read from a parsed
-pin.Model by :func:`r4pin.tree_terms.model_parameters`).
+pin.Model by :func:`r4pin.tree_terms.model_parameters`). The base is fixed, so the terms are
+sums over the tree's branches (the subtrees on the base: a mass matrix block-diagonal over
+them, an rnea that never couples them); each branch structure was traced once, on a model of
+that branch alone, and its code runs here once per branch with that branch's inputs.
 """
 
 import math
@@ -56,8 +68,11 @@ PINOCCHIO_VERSION = "{pinocchio}"
 #: Length of the parameter vector p.
 N_PARAMETERS = {n_parameters}
 #: Numbers of p per joint: placement rotation (9, row-major) and translation (3), inertia mass (1),
-#: lever (3) and rotational inertia about the centre of mass (6: Ixx, Iyx, Iyy, Izx, Izy, Izz).
+#: lever (3) and rotational inertia about the centre of mass (6: Ixx, Iyx, Iyy, Izx, Izy, Izz);
+#: the joints' are followed by the armature (NV) at p[ARMATURE:] and gravity (3) at p[GRAVITY:].
 PARAMETERS_PER_JOINT = {parameters_per_joint}
+ARMATURE = {armature}
+GRAVITY = {gravity}
 NQ = {nq}
 NV = {nv}
 #: The topology the code is valid for, joints 1 .. njoints-1 in Pinocchio's order:
@@ -65,15 +80,16 @@ NV = {nv}
 JOINTS = (
 {joints}
 )
+'''
 
+REDUCED_TERMS = '''
 
 @njit(cache=True, error_model="numpy")
 def reduced_terms(p, q, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 
     Args:
-        p: ({n_parameters},) model parameters (see PARAMETERS_PER_JOINT; then the armature (NV),
-            then gravity's linear part (3) [m/s²]).
+        p: ({n_parameters},) model parameters (see PARAMETERS_PER_JOINT, ARMATURE, GRAVITY) [SI].
         q, v: ({nq},), ({nv},) tree configuration [rad, m] and velocity, Pinocchio's order.
         s: ({nv}, 3) velocity basis S (v = S·ẋ).
         a0: ({nv},) tree acceleration at ẍ = 0 (Ṡ·ẋ).
@@ -82,18 +98,40 @@ def reduced_terms(p, q, v, s, a0, out):
 '''
 
 
-def input_element(index: int, inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(local name, argument element) of input x[index], e.g. ("s3_1", "s[3, 1]")."""
-    for name, (start, stop) in inputs.items():
-        if start <= index < stop:
-            k = index - start
-            if name == "s":
-                return f"s{k // 3}_{k % 3}", f"s[{k // 3}, {k % 3}]"
-            return (f"{name}_{k}" if name[-1].isdigit() else f"{name}{k}"), f"{name}[{k}]"
-    raise ValueError(f"x[{index}] is outside every input range {inputs}")
+class Inputs:
+    """Where the code of one branch finds input x[i] of its C source in the whole tree's arrays."""
+
+    def __init__(self, structure: dict, branch: dict, meta: dict):
+        self.blocks = structure["inputs"]
+        self.joints = structure["joints"]
+        self.per_joint = meta["parameters_per_joint"]
+        self.armature, self.gravity = meta["armature"], meta["gravity"]
+        self.jp, self.jv = branch["parameters"], branch["idx_v"]
+
+    def element(self, index: int) -> tuple[str, str]:
+        """(local name, element of an argument) of x[index], e.g. ("s3_1", "s[3, 1]")."""
+        for name, (start, stop) in self.blocks.items():
+            if start <= index < stop:
+                return self._element(name, index - start)
+        raise ValueError(f"x[{index}] is outside every input range {self.blocks}")
+
+    def _element(self, name: str, k: int) -> tuple[str, str]:
+        if name == "p":
+            n_joint = self.per_joint * self.joints
+            if k < n_joint:
+                i = self.jp + k
+            elif k < n_joint + self.joints:
+                i = self.armature + self.jv + k - n_joint
+            else:
+                i = self.gravity + k - n_joint - self.joints
+            return f"p{i}", f"p[{i}]"
+        if name == "s":
+            return f"s{self.jv + k // 3}_{k % 3}", f"s[{self.jv + k // 3}, {k % 3}]"
+        i = self.jv + k
+        return (f"a0_{i}" if name == "a0" else f"{name}{i}"), f"{name}[{i}]"
 
 
-def translate_expression(expr: str, inputs: dict[str, list[int]]) -> list[str]:
+def translate_expression(expr: str, inputs: Inputs) -> list[str]:
     """The Python tokens of one C expression."""
     tokens, pos = [], 0
     while pos < len(expr):
@@ -102,7 +140,7 @@ def translate_expression(expr: str, inputs: dict[str, list[int]]) -> list[str]:
             raise ValueError(f"cannot translate {expr[pos:pos + 40]!r} in {expr[:80]!r}")
         pos = m.end()
         if m["ref"] == "x":
-            tokens.append(input_element(int(m["index"]), inputs)[0])
+            tokens.append(inputs.element(int(m["index"]))[0])
         elif m["ref"] == "v":
             tokens.append(f"t{m['index']}")
         elif m["number"] is not None:
@@ -134,14 +172,14 @@ def join(tokens: list[str]) -> str:
     return out
 
 
-def wrap(target: str, source: str) -> list[str]:
-    """``target = source`` as lines of at most LINE_LENGTH, broken before binary operators."""
-    line = f"{INDENT}{target} = {source}"
+def wrap(target: str, operator: str, source: str) -> list[str]:
+    """``target operator source`` as lines of at most LINE_LENGTH, broken before binary operators."""
+    line = f"{INDENT}{target} {operator} {source}"
     if len(line) <= LINE_LENGTH:
         return [line]
-    lines, current = [], f"{INDENT}{target} = ("
+    lines, current = [], f"{INDENT}{target} {operator} ("
     for piece in re.split(r"(?= [-+*/] )", source):
-        if len(current) + len(piece) > LINE_LENGTH and current.strip() not in (f"{target} = (", ""):
+        if len(current) + len(piece) > LINE_LENGTH and not current.endswith("("):
             lines.append(current)
             current = INDENT * 2 + piece.lstrip()
         else:
@@ -150,60 +188,81 @@ def wrap(target: str, source: str) -> list[str]:
     return lines
 
 
-def statement(line: str, inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(Python target, Python expression) of one C assignment."""
+def statement(line: str, inputs: Inputs) -> tuple[str, str, str]:
+    """(Python target, operator, Python expression) of one C assignment."""
     m = STATEMENT.match(line)
     if m is None:
         raise ValueError(f"not a straight-line statement: {line!r}")
-    target = f"t{m['index']}" if m["array"] == "v" else f"out[{m['index']}]"
-    return target, join(translate_expression(m["expr"], inputs))
+    target = f"t{m['index']}" if m["array"] == "v" else f"y{m['index']}"
+    return target, "=", join(translate_expression(m["expr"], inputs))
 
 
-def conditional(lines: list[str], inputs: dict[str, list[int]]) -> tuple[str, str]:
-    """(target, ``e1 if a OP b else e2``) of a five-line C conditional assignment."""
+def conditional(lines: list[str], inputs: Inputs) -> tuple[str, str, str]:
+    """(target, "=", ``e1 if a OP b else e2``) of a five-line C conditional assignment."""
     m = CONDITION.match(lines[0])
-    (target, first), (other, second) = statement(lines[1], inputs), statement(lines[3], inputs)
+    (target, op, first), (other, _, second) = statement(lines[1], inputs), statement(lines[3], inputs)
     if m is None or lines[2].strip() != "} else {" or lines[4].strip() != "}" or target != other:
         raise ValueError(f"not a conditional assignment: {lines!r}")
     left, right = (join(translate_expression(m[k], inputs)) for k in ("left", "right"))
-    return target, f"{first} if {left} {m['op']} {right} else {second}"
+    return target, op, f"{first} if {left} {m['op']} {right} else {second}"
 
 
-def translate(c_source: str, meta: dict) -> str:
-    """The whole Python module for the generated C and its metadata."""
-    inputs = meta["inputs"]
+def branch_code(c_source: str, inputs: Inputs, n_outputs: int, first: bool) -> tuple[list[str], set[tuple[str, str]]]:
+    """(lines of Python, input reads they need) running one branch's C and adding its outputs to y0, y1 ..."""
     lines = [line for line in c_source.splitlines() if line.strip() and not line.strip().startswith("//")]
     body, k = [], 0
     while k < len(lines):
         if lines[k].lstrip().startswith("if("):
-            target, source = conditional(lines[k:k + 5], inputs)
+            target, op, source = conditional(lines[k:k + 5], inputs)
             k += 5
         else:
-            target, source = statement(lines[k], inputs)
+            target, op, source = statement(lines[k], inputs)
             k += 1
-        body += wrap(target, source)
-    # every input element used is read once, into a local, before the arithmetic: numba then
-    # types and lowers one array read per element instead of one per use (half the compile time)
-    used = sorted({int(k) for k in re.findall(r"\bx\[(\d+)\]", c_source)})
-    reads = [f"{INDENT}{local} = {element}" for local, element in (input_element(k, inputs) for k in used)]
-    outputs = {int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M)}
-    if outputs != set(range(meta["n_outputs"])):
-        raise ValueError(f"the C source sets outputs {sorted(outputs)}, expected 0 .. {meta['n_outputs'] - 1}")
-    joints = "\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
-                       for j in meta["joints"])
-    header = HEADER.format(joints=joints, **{k: meta[k] for k in (
-        "pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "nq", "nv")})
-    return header + "\n".join(reads + body) + "\n"
+        if target.startswith("y") and not first:
+            op = "+="
+        body += wrap(target, op, source)
+    outputs = sorted(int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M))
+    if outputs != list(range(n_outputs)):
+        raise ValueError(f"the C source sets outputs {outputs}, expected each of 0 .. {n_outputs - 1} once")
+    reads = {inputs.element(int(i)) for i in re.findall(r"\bx\[(\d+)\]", c_source)}
+    return body, reads
+
+
+def read_order(read: tuple[str, str]) -> tuple:
+    """Sort key of an input read: by argument, then index."""
+    name, index = re.match(r"(\w+)\[(.*)\]", read[1]).groups()
+    return ("p", "q", "v", "s", "a0").index(name), tuple(int(i) for i in index.split(", "))
+
+
+def translate(folder: Path) -> str:
+    """The whole Python module for the generator's output folder."""
+    meta = json.loads((folder / "terms.json").read_text())
+    joints = meta["joints"]
+    header = HEADER.format(
+        joints="\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
+                         for j in joints),
+        **{k: meta[k] for k in ("pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "armature",
+                                "gravity", "nq", "nv")})
+    sources = [(folder / structure["source"]).read_text() for structure in meta["structures"]]
+    body, reads = [], set()
+    for k, branch in enumerate(meta["branches"]):
+        inputs = Inputs(meta["structures"][branch["structure"]], branch, meta)
+        code, needed = branch_code(sources[branch["structure"]], inputs, meta["n_outputs"], first=k == 0)
+        body += [f"{INDENT}# the branch from {joints[branch['first_joint'] - 1]['name']}"] + code
+        reads |= needed
+    read_lines = [f"{INDENT}{local} = {element}" for local, element in sorted(reads, key=read_order)]
+    stores = [f"{INDENT}out[{k}] = y{k}" for k in range(meta["n_outputs"])]
+    return (header + REDUCED_TERMS.format(**{k: meta[k] for k in ("n_parameters", "nq", "nv")})
+            + "\n".join(read_lines + body + stores) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("c_source", type=Path)
-    parser.add_argument("metadata", type=Path)
+    parser.add_argument("generated", type=Path, help="the generator's output folder")
     parser.add_argument("output", type=Path)
     args = parser.parse_args(argv)
     try:
-        text = translate(args.c_source.read_text(), json.loads(args.metadata.read_text()))
+        text = translate(args.generated)
     except ValueError as exc:
         print(f"translate.py: {exc}", file=sys.stderr)
         return 1
