@@ -2,7 +2,9 @@
 
 A run is described by a :class:`RunSpec` (plain data: case, controller,
 plant, options), so it can be sent to another process, recorded in
-summary.json and rerun from there (``RunSpec.from_dict``).
+summary.json and rerun from there (``RunSpec.from_dict``). It is the
+report's short name for a library :class:`r4pin.study.RunConfig`
+(``RunSpec.to_config``), which builds it.
 """
 
 from __future__ import annotations
@@ -15,31 +17,22 @@ from pathlib import Path
 import numpy as np
 
 import r4pin
-from r4pin import PAPER_ITOT, PickAndPlace, R4Params, SimplifiedModel, Spiral
+from r4pin import PAPER_ITOT
+from r4pin.study.runconfig import CASES as LIBRARY_CASES
+from r4pin.study.runconfig import RunConfig
+from r4pin.study.runconfig import build as build_config
 
 __all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all"]
 
-#: The paper's analysis window of the spiral (spec §4) [s].
-SPIRAL_WINDOW = (10.46, 10.64)
-
-#: Case studies: full and quick variants. The quick spiral reaches the full
-#: radius in 0.5 s instead of 7.5 s (same 6.5 rev/s, same 0.125 m) so that the
-#: test suite can run it; its analysis window is the same 0.18 s around the peak.
-CASES = {
-    "spiral": {"window": SPIRAL_WINDOW, "duration": 20.0},
-    "spiral-quick": {"window": (0.41, 0.59), "duration": 0.6},
-    "pick-and-place": {"window": None, "duration": None},
-}
+#: Case studies (the library's, r4pin.study.CASES): default duration [s] and analysis window [s].
+CASES = {name: {"window": case.window, "duration": case.duration} for name, case in LIBRARY_CASES.items()}
+SPIRAL_WINDOW = CASES["spiral"]["window"]
 
 
 def make_trajectory(case: str):
-    if case == "spiral":
-        return Spiral()
-    if case == "spiral-quick":
-        return Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
-    if case == "pick-and-place":
-        return PickAndPlace.paper()
-    raise ValueError(f"unknown case {case!r}; known: {sorted(CASES)}")
+    if case not in LIBRARY_CASES:
+        raise ValueError(f"unknown case {case!r}; known: {sorted(CASES)}")
+    return LIBRARY_CASES[case].trajectory()
 
 
 @dataclass(frozen=True)
@@ -96,6 +89,22 @@ class RunSpec:
         out["leg_errors"] = list(self.leg_errors)
         return out
 
+    def to_config(self) -> RunConfig:
+        """The same run as the library's plain-data description (:class:`r4pin.study.RunConfig`)."""
+        controller = {"kind": self.controller}
+        if self.controller == "dual-space":
+            controller["kffa"] = self.kffa
+        elif self.controller == "computed-torque":  # kffa: its simplified model's Itot; None: the full model
+            controller.update({"model": "closed-loop"} if self.kffa is None else {"kffa": self.kffa})
+        plant = {"kind": self.plant}
+        if self.plant == "simplified":
+            plant["itot"] = self.plant_itot
+        if any(self.leg_errors):
+            plant["params"] = {"leg_arm_length_errors": list(self.leg_errors)}
+        options = {"quantization": self.quantization, "noise": self.noise, "delay": self.delay, "seed": self.seed}
+        return RunConfig.from_dict({"case": self.case, "duration": self.duration, "controller": controller,
+                                    "plant": plant, "options": {k: v for k, v in options.items() if v is not None}})
+
     @classmethod
     def from_dict(cls, data: dict) -> RunSpec:
         data = dict(data)
@@ -104,39 +113,18 @@ class RunSpec:
 
 
 def build(spec: RunSpec):
-    """(trajectory, controller, plant) of a run."""
-    nominal = R4Params()
-    plant_params = nominal.replace(leg_arm_length_errors=tuple(spec.leg_errors)) if any(spec.leg_errors) else nominal
-    if spec.plant == "closed-loop":
-        plant = r4pin.ClosedLoopModel(plant_params, gravity=True)
-    elif spec.plant == "simplified":
-        plant = SimplifiedModel(plant_params, itot=spec.plant_itot)
-    else:
-        raise ValueError(f"unknown plant {spec.plant!r}")
-    ctl = r4pin.control
-    if spec.controller == "pid":
-        controller = ctl.CartesianPID(nominal)
-    elif spec.controller == "dual-space":
-        controller = ctl.DualSpace(nominal, kffa=spec.kffa)
-    elif spec.controller == "joint-pid":
-        controller = ctl.JointPID(nominal)
-    elif spec.controller == "computed-torque":
-        model = r4pin.ClosedLoopModel(nominal) if spec.kffa is None else SimplifiedModel(nominal, itot=spec.kffa)
-        controller = ctl.ComputedTorque(model)
-    else:
-        raise ValueError(f"unknown controller {spec.controller!r}")
-    return make_trajectory(spec.case), controller, plant
+    """(trajectory, controller, plant) of a run (built by the library from ``spec.to_config()``)."""
+    run = build_config(spec.to_config())
+    return run.trajectory, run.controller, run.plant
 
 
 def run_one(spec: RunSpec, out_dir: str | None = None):
     """Simulate one run; save it (with its metadata) under out_dir if given. Returns (spec, result, seconds)."""
     import time
 
-    trajectory, controller, plant = build(spec)
-    duration = spec.duration if spec.duration is not None else CASES[spec.case]["duration"]
+    run = build_config(spec.to_config())
     t0 = time.perf_counter()
-    result = r4pin.simulate(trajectory, controller, plant, duration=duration, quantization=spec.quantization,
-                            noise=spec.noise, delay=spec.delay, seed=spec.seed)
+    result = r4pin.simulate(run.trajectory, run.controller, run.plant, **run.simulate_kwargs)
     seconds = time.perf_counter() - t0
     if out_dir is not None:
         result.save(Path(out_dir) / f"{spec.key}.npz")

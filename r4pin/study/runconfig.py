@@ -1,0 +1,416 @@
+"""One run as plain data, and what it becomes: trajectory, controller, plant, options → result → metrics.
+
+:class:`RunConfig` is the single description of a closed-loop run that the
+report (``validation/runs.py``) and the studies (:mod:`r4pin.study`) share.
+It is plain data (``to_dict``/``from_dict`` round-trip through JSON and
+TOML) so it can travel to another process and be stored beside its result.
+
+Three robots can differ in a run:
+
+- ``robot``: overrides of :class:`r4pin.R4Params` for the *nominal* robot,
+  the one the controller believes in (its geometry, Table 3 gains, Ts) and
+  the plant starts from;
+- ``plant.params``: further overrides for the plant only (a real robot that
+  differs from its nominal one: leg errors, masses, inertias); gains and Ts
+  are refused there;
+- ``plant.payload`` [kg]: a mass carried on the plate, modelled as
+  ``plate_mass + payload`` in the plant's parameters only. Both plants use
+  the plate mass only as a translating point mass (the simplified model's
+  Mtot = Mtp + n·Mforearm/2, the closed-loop model's plate link on three
+  prismatic joints, whose rotational inertia never enters), so this is an
+  exact model of a point payload (tests/test_study_runconfig.py checks the
+  closed-loop mass matrix moves by payload·I₃).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+
+from ..errors import InvalidParameterError
+from ..params import PAPER_ITOT, R4Params
+from ..trajectories import PickAndPlace, Spiral
+
+__all__ = ["Case", "CASES", "RunConfig", "ControllerConfig", "PlantConfig", "FrictionConfig", "Options", "BuiltRun",
+           "build", "CONTROLLER_KINDS", "PLANT_KINDS"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """A named case study: its trajectory, default duration [s] and analysis window [s] (None: the whole run)."""
+
+    name: str
+    duration: float | None
+    window: tuple[float, float] | None
+    stops: bool = False  # report the stop-point errors (pick-and-place)
+
+    def trajectory(self):
+        if self.name == "spiral":
+            return Spiral()
+        if self.name == "spiral-quick":  # full radius after 0.5 s instead of 7.5 s, same 6.5 rev/s and 0.125 m
+            return Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
+        return PickAndPlace.paper()
+
+
+#: The case studies. The quick spiral's window is the same 0.18 s around its peak as the paper's (spec §4).
+CASES = {c.name: c for c in (
+    Case("spiral", 20.0, (10.46, 10.64)),
+    Case("spiral-quick", 0.6, (0.41, 0.59)),
+    Case("pick-and-place", None, None, stops=True),
+)}
+
+CONTROLLER_KINDS = ("pid", "dual-space", "joint-pid", "computed-torque")
+PLANT_KINDS = ("closed-loop", "simplified")
+_GAINS = ("kp", "ki", "kd", "kffc", "kffa", "preload")
+#: Gains each controller kind accepts (ComputedTorque's kp, ki, kd are per unit mass; kffa/kffc set its
+#: simplified model's Itot/Mtot).
+_ACCEPTS = {"pid": ("kp", "ki", "kd", "preload"), "dual-space": _GAINS, "joint-pid": ("kp", "ki", "kd", "kffa"),
+            "computed-torque": _GAINS}
+_PLANT_ONLY_REFUSED = ("kp", "ki", "kd", "kffc", "kffa", "sample_time")
+_PARAM_FIELDS = tuple(f.name for f in fields(R4Params))
+
+
+def _fail(path: str, message: str):
+    raise InvalidParameterError(f"{path}: {message}", path)
+
+
+def _number(path, value, *, none=True, positive=False, non_negative=False):
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        _fail(path, f"expected a finite number, got {value!r}")
+    if positive and value <= 0:
+        _fail(path, f"must be > 0, got {value}")
+    if non_negative and value < 0:
+        _fail(path, f"must be >= 0, got {value}")
+    return float(value)
+
+
+def _overrides(path: str, data, refused=()) -> tuple[tuple[str, object], ...]:
+    """R4Params overrides as sorted (field, value) pairs; lists become tuples; names checked."""
+    if not isinstance(data, dict):
+        _fail(path, f"expected a table of R4Params fields, got {data!r}")
+    out = []
+    for name, value in data.items():
+        if name not in _PARAM_FIELDS:
+            _fail(f"{path}.{name}", f"not an R4Params field; allowed: {list(_PARAM_FIELDS)}")
+        if name in refused:
+            _fail(f"{path}.{name}", "the plant has no gains or sample time; set it under robot or controller")
+        if isinstance(value, list):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        out.append((name, value))
+    return tuple(sorted(out))
+
+
+def _table(path: str, cls, data, convert):
+    """A frozen dataclass from a table whose keys must be its fields."""
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, dict):
+        _fail(path, f"expected a table, got {data!r}")
+    names = [f.name for f in fields(cls)]
+    for key in data:
+        if key not in names:
+            _fail(f"{path}.{key}" if path else key, f"unknown field; allowed: {names}")
+    return cls(**{k: convert(f"{path}.{k}" if path else k, k, v) for k, v in data.items()})
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller: kind and gains (None: from the nominal robot's Table 3 values).
+
+    ``model`` is computed torque's model: ``"simplified"`` (Itot = kffa, Mtot = kffc; the default) or
+    ``"closed-loop"`` (the nominal robot's full model, gravity on).
+    """
+
+    kind: str = "dual-space"
+    kp: float | None = None  #: [N/m] (computed torque: [1/s²])
+    ki: float | None = None  #: [N/(m·s)] (computed torque: [1/s³])
+    kd: float | None = None  #: [N·s/m] (computed torque: [1/s])
+    kffc: float | None = None  #: [kg]
+    kffa: float | None = None  #: [kg·m²]
+    preload: float | None = None  #: internal preload along the null space [N·m]
+    model: str | None = None
+
+
+@dataclass(frozen=True)
+class FrictionConfig:
+    """Motor-joint friction of the closed-loop plant (:class:`r4pin.Friction`)."""
+
+    viscous: float | tuple[float, ...] = 0.0  #: [N·m·s/rad]
+    coulomb: float | tuple[float, ...] = 0.0  #: [N·m]
+    coulomb_velocity: float = 1e-3  #: [rad/s]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated robot. None fields take the kind's default.
+
+    Attributes:
+        kind: "closed-loop" or "simplified".
+        params: R4Params overrides of the plant only, as sorted (field, value) pairs.
+        payload: mass on the plate [kg] (plant only).
+        gravity, forearm, friction: closed-loop plant only (default: gravity on, "rod", none).
+            ``forearm`` is "rod" or "dumbbell" (passed on to ``ClosedLoopModel(forearm=...)``).
+        itot: simplified plant only: Itot [kg·m²] (default 0.012), or "table2" for the plant
+            parameters' Iact + Iarm + li²·Mforearm/2. mtot: simplified only [kg] (default: the
+            parameters' Mtot); the payload is added to it.
+    """
+
+    kind: str = "closed-loop"
+    params: tuple[tuple[str, object], ...] = ()
+    payload: float = 0.0
+    gravity: bool | None = None
+    forearm: str | float | None = None
+    friction: FrictionConfig | None = None
+    itot: float | str | None = None
+    mtot: float | None = None
+
+
+@dataclass(frozen=True)
+class Options:
+    """Options of :func:`r4pin.simulate` (hardware effects and integration)."""
+
+    substeps: int = 1
+    quantization: int | None = None  #: encoder counts per revolution
+    noise: float = 0.0  #: encoder noise std [rad]
+    delay: bool = False  #: one-sample computation delay
+    seed: int | None = None  #: noise seed
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One closed-loop run (see the module docstring).
+
+    Attributes:
+        case: a key of :data:`CASES`. duration: simulated time [s] (None: the case's).
+        window: metrics window [s] (None: the case's analysis window, or the whole run).
+        robot: R4Params overrides of the nominal robot, sorted (field, value) pairs.
+        controller, plant, options: see their classes.
+    """
+
+    case: str = "spiral"
+    duration: float | None = None
+    window: tuple[float, float] | None = None
+    robot: tuple[tuple[str, object], ...] = ()
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    options: Options = field(default_factory=Options)
+
+    def __post_init__(self):
+        _check(self)
+
+    # ---------------------------------------------------------------- plain data
+    def to_dict(self) -> dict:
+        """Nested plain dict (JSON/TOML-able); None fields left out."""
+
+        def plain(value):
+            if dataclasses.is_dataclass(value):
+                return {f.name: plain(getattr(value, f.name)) for f in fields(value)
+                        if getattr(value, f.name) is not None}
+            if isinstance(value, tuple):
+                return [plain(v) for v in value]
+            return value
+
+        out = plain(self)
+        out["robot"] = {k: plain(v) for k, v in self.robot}
+        out["plant"]["params"] = {k: plain(v) for k, v in self.plant.params}
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunConfig:
+        """Inverse of :meth:`to_dict`; unknown fields and bad values raise InvalidParameterError naming them."""
+
+        def top(path, key, value):
+            if key == "robot":
+                return _overrides("robot", value)
+            if key == "controller":
+                return _table("controller", ControllerConfig, value, lambda p, k, v: v)
+            if key == "plant":
+                return _table("plant", PlantConfig, value, plant_field)
+            if key == "options":
+                return _table("options", Options, value, lambda p, k, v: v)
+            if key == "window" and isinstance(value, list):
+                return tuple(value)
+            return value
+
+        def plant_field(path, key, value):
+            if key == "params":
+                return _overrides("plant.params", value, _PLANT_ONLY_REFUSED)
+            if key == "friction":
+                return _table("plant.friction", FrictionConfig, value,
+                              lambda p, k, v: tuple(v) if isinstance(v, list) else v)
+            return value
+
+        return _table("", cls, data, top)
+
+    # ---------------------------------------------------------------- derived
+    def robot_params(self) -> R4Params:
+        """The nominal robot (the controller's)."""
+        return _params("robot", R4Params(), self.robot)
+
+    def plant_params(self) -> R4Params:
+        """The plant's robot: the nominal one, its plant-only overrides, and the payload on the plate."""
+        p = _params("plant.params", self.robot_params(), self.plant.params)
+        return p.replace(plate_mass=p.plate_mass + self.plant.payload) if self.plant.payload else p
+
+    @property
+    def run_duration(self) -> float | None:
+        return self.duration if self.duration is not None else CASES[self.case].duration
+
+    @property
+    def metrics_window(self) -> tuple[float, float] | None:
+        return self.window if self.window is not None else CASES[self.case].window
+
+
+def _params(path: str, base: R4Params, overrides) -> R4Params:
+    if not overrides:
+        return base
+    try:
+        return base.replace(**dict(overrides))
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(f"{path}.{exc.field}: {exc}", f"{path}.{exc.field}") from exc
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"{path}: {exc}", path) from exc
+
+
+def _check(c: RunConfig) -> None:
+    """Everything checkable without building a model (R4Params, gains, options, window)."""
+    from ..control import check_gain
+    from ..results import SimulationOptions
+
+    if c.case not in CASES:
+        _fail("case", f"unknown case {c.case!r}; known: {sorted(CASES)}")
+    _number("duration", c.duration, positive=True)
+    ctl, plant = c.controller, c.plant
+    if ctl.kind not in CONTROLLER_KINDS:
+        _fail("controller.kind", f"unknown controller {ctl.kind!r}; known: {list(CONTROLLER_KINDS)}")
+    for name in _GAINS:
+        value = getattr(ctl, name)
+        if value is None:
+            continue
+        if name not in _ACCEPTS[ctl.kind]:
+            _fail(f"controller.{name}", f"'{ctl.kind}' has no gain {name}; it takes {list(_ACCEPTS[ctl.kind])}")
+        _number(f"controller.{name}", value)
+        if name != "preload":
+            try:
+                check_gain(value, name)
+            except InvalidParameterError as exc:
+                _fail(f"controller.{name}", str(exc))
+    if ctl.model is not None and (ctl.kind != "computed-torque" or ctl.model not in PLANT_KINDS):
+        _fail("controller.model", f"computed-torque's model is one of {list(PLANT_KINDS)}; got {ctl.model!r} "
+                                  f"for '{ctl.kind}'")
+    if plant.kind not in PLANT_KINDS:
+        _fail("plant.kind", f"unknown plant {plant.kind!r}; known: {list(PLANT_KINDS)}")
+    only = {"closed-loop": ("gravity", "forearm", "friction"), "simplified": ("itot", "mtot")}
+    for kind, names in only.items():
+        for name in names:
+            if getattr(plant, name) is not None and plant.kind != kind:
+                _fail(f"plant.{name}", f"only the {kind} plant has it (this run's plant is {plant.kind})")
+    _number("plant.payload", plant.payload, none=False, non_negative=True)
+    if plant.gravity is not None and not isinstance(plant.gravity, bool):
+        _fail("plant.gravity", f"expected true or false, got {plant.gravity!r}")
+    if plant.forearm is not None:
+        if isinstance(plant.forearm, str):
+            if plant.forearm not in ("rod", "dumbbell"):
+                _fail("plant.forearm", f"expected 'rod', 'dumbbell' or a share in [0, 1], got {plant.forearm!r}")
+        elif not (_number("plant.forearm", plant.forearm) is not None and 0.0 <= plant.forearm <= 1.0):
+            _fail("plant.forearm", f"a share of the forearm mass at its ends must lie in [0, 1], got {plant.forearm}")
+    if plant.friction is not None:
+        from .. import Friction
+
+        f = plant.friction
+        try:
+            Friction(viscous=f.viscous, coulomb=f.coulomb, coulomb_velocity=f.coulomb_velocity)
+        except (InvalidParameterError, TypeError, ValueError) as exc:
+            _fail("plant.friction", str(exc))
+    if plant.itot is not None and plant.itot != "table2":
+        _number("plant.itot", plant.itot, positive=True)
+    _number("plant.mtot", plant.mtot, positive=True)
+    robot = c.robot_params()
+    c.plant_params()  # validates the plant's overrides
+    o = c.options
+    for name, value in (("substeps", o.substeps), ("quantization", o.quantization), ("seed", o.seed)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            _fail(f"options.{name}", f"expected a whole number, got {value!r}")
+    if not isinstance(o.delay, bool):
+        _fail("options.delay", f"expected true or false, got {o.delay!r}")
+    duration = c.run_duration if c.run_duration is not None else float(CASES[c.case].trajectory().duration)
+    try:
+        SimulationOptions(duration=duration, sample_time=robot.sample_time, substeps=o.substeps,
+                          quantization=o.quantization, noise_std=o.noise, delay=o.delay, seed=o.seed)
+    except InvalidParameterError as exc:
+        name = {"noise_std": "noise"}.get(exc.field, exc.field)
+        _fail(f"options.{name}", str(exc))
+    w = c.window
+    if w is not None:
+        if not (isinstance(w, tuple) and len(w) == 2):
+            _fail("window", f"expected [t0, t1] in seconds, got {w!r}")
+        _number("window", w[0]), _number("window", w[1])
+    w = c.metrics_window
+    if w is not None and not (0.0 <= w[0] <= w[1] <= duration + 1e-9):
+        _fail("window", f"the metrics window [{w[0]}, {w[1]}] s must lie within the run [0, {duration}] s "
+                        "(set window, or a longer duration)")
+
+
+@dataclass(frozen=True)
+class BuiltRun:
+    """What a :class:`RunConfig` becomes: call ``r4pin.simulate(trajectory, controller, plant, **simulate_kwargs)``.
+
+    ``window`` and ``stop_times`` are the arguments of :func:`r4pin.metrics` for this run.
+    """
+
+    trajectory: object
+    controller: object
+    plant: object
+    simulate_kwargs: dict
+    window: tuple[float, float] | None
+    stop_times: tuple[float, ...] | None
+
+
+def build(config: RunConfig) -> BuiltRun:
+    """Build the trajectory, controller and plant of a run (the closed-loop models import Pinocchio here)."""
+    from .. import control
+    from ..simplified import SimplifiedModel
+
+    robot, plant_params = config.robot_params(), config.plant_params()
+    p = config.plant
+    if p.kind == "closed-loop":
+        from .. import ClosedLoopModel, Friction
+
+        friction = None if p.friction is None else Friction(p.friction.viscous, p.friction.coulomb,
+                                                            p.friction.coulomb_velocity)
+        plant = ClosedLoopModel(plant_params, gravity=True if p.gravity is None else p.gravity, friction=friction,
+                                forearm="rod" if p.forearm is None else p.forearm)
+    else:
+        itot = PAPER_ITOT if p.itot is None else (plant_params.itot_table2 if p.itot == "table2" else p.itot)
+        mtot = None if p.mtot is None else p.mtot + p.payload
+        plant = SimplifiedModel(plant_params, itot=itot, mtot=mtot)
+    c = config.controller
+    gains = {k: getattr(c, k) for k in _ACCEPTS[c.kind] if getattr(c, k) is not None}
+    if c.kind == "pid":
+        controller = control.CartesianPID(robot, **gains)
+    elif c.kind == "dual-space":
+        controller = control.DualSpace(robot, **gains)
+    elif c.kind == "joint-pid":
+        controller = control.JointPID(robot, **gains)
+    else:
+        itot, mtot = gains.pop("kffa", None), gains.pop("kffc", None)
+        if c.model == "closed-loop":
+            from .. import ClosedLoopModel
+
+            model = ClosedLoopModel(robot)
+        else:
+            model = SimplifiedModel(robot, itot=robot.kffa if itot is None else itot, mtot=mtot)
+        controller = control.ComputedTorque(model, **gains)
+    case = CASES[config.case]
+    trajectory = case.trajectory()
+    o = config.options
+    kwargs = {"duration": config.run_duration, "substeps": o.substeps, "quantization": o.quantization,
+              "noise": o.noise, "delay": o.delay, "seed": o.seed}
+    stops = tuple(trajectory.stop_times) if case.stops else None
+    if stops is not None:
+        end = config.run_duration if config.run_duration is not None else trajectory.duration
+        stops = tuple(t for t in stops if t <= end + 1e-9) or None
+    return BuiltRun(trajectory, controller, plant, kwargs, config.metrics_window, stops)
