@@ -293,7 +293,108 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="result file to write (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    _add_sweep_parser(sub)
     return parser
+
+
+# ---------------------------------------------------------------------------------------------- sweep
+_SWEEP_EXAMPLE = """examples:
+  r4pin sweep --list
+  r4pin sweep mc-robustness --out mc.zarr --draws 200          # a shipped study, 200 draws, one worker per core
+  r4pin sweep my-study.toml --out runs.zarr --workers 2         # rerun the same line to resume after a crash
+  r4pin sweep my-study.toml --out runs.zarr --scheduler tcp://10.0.0.5:8786
+  r4pin sweep gain-map --out map.zarr --set case=\"spiral-quick\" --set plant.kind=\"simplified\"
+  r4pin sweep --summary runs.zarr --plots runs-summary/"""
+
+
+def _parse_setting(text: str):
+    import tomllib
+
+    path, sep, value = text.partition("=")
+    if not sep or not path.strip():
+        raise argparse.ArgumentTypeError(f"expected PATH=VALUE (a TOML value), got {text!r}")
+    try:
+        return path.strip(), tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return path.strip(), value  # a bare word: a string
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .errors import InvalidInputError
+
+    if args.list:
+        from .study.spec import Study, shipped_studies
+
+        for name, path in shipped_studies().items():
+            study = Study.load(path)
+            first = study.description.strip().splitlines()[0] if study.description.strip() else ""
+            print(f"{name}: {len(study.runs())} runs. {first}")
+        return 0
+    if args.summary:
+        if args.study or args.out:
+            raise InvalidInputError("--summary STORE takes no STUDY and no --out")
+        from .study.summary import summarize, write_summary
+
+        summary = summarize(args.summary)
+        plots = write_summary(summary, args.plots or f"{str(args.summary).rstrip('/')}.summary")
+        print(summary.text())
+        print(f"\nplots: {', '.join(str(p) for p in plots)}")
+        return 0
+    if not args.study or not (args.out or args.dry_run):
+        raise InvalidInputError("give a STUDY (a TOML file or a shipped study's name) and --out STORE "
+                                "(or --summary STORE, or --list)")
+    from .study.spec import load_study
+    from .study.store import require
+
+    study = load_study(args.study)
+    if args.draws is not None or args.set:
+        study = study.with_changes(draws=args.draws, settings=dict(args.set or []))
+    runs = study.runs()  # every run's configuration is checked here, before any work
+    if args.dry_run:
+        for run in runs[:20]:
+            print(f"{run.index:6d} {run.run_id} " + ", ".join(f"{k}={v}" for k, v in run.values.items()))
+        print(f"{study.name}: {len(runs)} runs" + (" (first 20 shown)" if len(runs) > 20 else ""))
+        return 0
+    require("dask", "distributed", "zarr")
+    from .study.engine import run_study
+
+    try:
+        report = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
+                           progress=not args.no_progress, retry_failed=args.retry_failed)
+    except KeyboardInterrupt:
+        print(f"r4pin sweep: interrupted; every run written to {args.out} is complete: rerun to resume",
+              file=sys.stderr)
+        return 130
+    counts = ", ".join(f"{v} {k}" for k, v in report.counts.items() if v)
+    print(f"{study.name}: {report.total} runs in {args.out}: {report.already_done} already done, "
+          f"{report.computed} computed now ({report.failed} failed) in {report.wall_s:.1f} s; store: {counts}")
+    return 0 if report.counts.get("not done", 0) == 0 else 1
+
+
+def _add_sweep_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="run a study (grids, Monte Carlo) on Dask into a resumable Zarr store",
+                       description="Run every run of a study not yet in the store, on a Dask cluster, writing each "
+                       "as it finishes; kill it and rerun the same command to resume. Studies: TOML files "
+                       "(see r4pin/study/studies/), or a shipped study's name.",
+                       epilog=_SWEEP_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("study", nargs="?", help="study TOML file, or the name of a shipped study (--list)")
+    p.add_argument("--out", help="the Zarr store (a folder; created, or resumed if it holds this study)")
+    p.add_argument("--workers", type=_positive_int, help="worker processes of the local cluster "
+                   "(default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use an existing Dask scheduler instead of a local "
+                   "cluster (its workers need r4pin)")
+    p.add_argument("--draws", type=int, help="number of random draws (default: the study's)")
+    p.add_argument("--set", action="append", type=_parse_setting, metavar="PATH=VALUE",
+                   help="change the base run, e.g. plant.kind=simplified or duration=2.0 (a TOML value, "
+                   "or a bare word as a string; repeatable)")
+    p.add_argument("--retry-failed", action="store_true", help="also recompute runs recorded as failed")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and stop")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--summary", metavar="STORE", help="print percentiles of a store and write its plots")
+    p.add_argument("--plots", metavar="DIR", help="folder of the --summary plots (default: STORE.summary)")
+    p.add_argument("--list", action="store_true", help="list the shipped studies")
+    p.set_defaults(func=_cmd_sweep)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,7 @@ Three robots can differ in a run:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field, fields
 
@@ -248,12 +249,11 @@ class RunConfig:
     # ---------------------------------------------------------------- derived
     def robot_params(self) -> R4Params:
         """The nominal robot (the controller's)."""
-        return _params("robot", R4Params(), self.robot)
+        return _robot(self.robot)
 
     def plant_params(self) -> R4Params:
         """The plant's robot: the nominal one, its plant-only overrides, and the payload on the plate."""
-        p = _params("plant.params", self.robot_params(), self.plant.params)
-        return p.replace(plate_mass=p.plate_mass + self.plant.payload) if self.plant.payload else p
+        return _plant(self.robot, self.plant.params, self.plant.payload)
 
     @property
     def run_duration(self) -> float | None:
@@ -262,6 +262,24 @@ class RunConfig:
     @property
     def metrics_window(self) -> tuple[float, float] | None:
         return self.window if self.window is not None else CASES[self.case].window
+
+
+@functools.lru_cache(maxsize=64)
+def _robot(overrides) -> R4Params:
+    return _params("robot", _default_params(), overrides)
+
+
+@functools.lru_cache(maxsize=64)  # a grid's runs share their plant (e.g. both controllers of a draw)
+def _plant(robot_overrides, plant_overrides, payload: float) -> R4Params:
+    robot, changes = _robot(robot_overrides), dict(plant_overrides)
+    if payload:
+        changes["plate_mass"] = changes.get("plate_mass", robot.plate_mass) + payload
+    return _params("plant.params", robot, tuple(changes.items()))
+
+
+@functools.cache
+def _default_params() -> R4Params:
+    return R4Params()
 
 
 def _params(path: str, base: R4Params, overrides) -> R4Params:

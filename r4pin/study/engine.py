@@ -1,0 +1,173 @@
+"""Running a study on Dask: the missing runs of its store, each written as it finishes.
+
+The driver (this process) opens the store, submits every run not yet done
+to a ``dask.distributed`` cluster (a ``LocalCluster`` it starts and stops:
+one single-threaded worker process per core; or an existing scheduler) and
+writes each record as its future completes. What survives what:
+
+- the driver killed: every row written is complete (see :mod:`.store`); the
+  next invocation computes exactly the runs not marked done. The workers of
+  a LocalCluster are child processes watching a pipe to the driver
+  (``distributed.process``): they exit as soon as it is gone.
+- a worker dying while it runs a task: the scheduler reruns the task on
+  another worker, up to ``distributed.scheduler.allowed-failures`` (3 by
+  default) more times; a run that has killed 4 workers is recorded as
+  "worker-died".
+- a run that raises: recorded with its error (status "error"); the study goes on.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .record import execute
+from .store import StudyStore, require
+
+__all__ = ["SweepReport", "run_study", "trace_samples"]
+
+#: Worker environment: one thread per process for the numeric libraries (the processes are the parallelism).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What one invocation did. ``counts``: {status: runs} over the whole store after it."""
+
+    store: Path
+    total: int
+    already_done: int
+    computed: int
+    failed: int
+    wall_s: float
+    pass_number: int | None
+    counts: dict
+
+
+def trace_samples(study, runs) -> int:
+    """Rows of the decimated traces: enough for the longest run (0 without traces)."""
+    if not study.traces_every:
+        return 0
+    from .runconfig import CASES
+
+    longest = max(r.config.run_duration or CASES[r.config.case].trajectory().duration for r in runs)
+    ts = min(r.config.robot_params().sample_time for r in runs)
+    return int(round(longest / ts)) // study.traces_every + 1
+
+
+def _task(config: dict, traces_every, rows: int) -> dict:
+    return execute(config, traces_every, rows)
+
+
+def run_study(study, store_path, *, workers: int | None = None, scheduler: str | None = None, client=None,
+              progress: bool = True, retry_failed: bool = False, out=sys.stderr) -> SweepReport:
+    """Compute the runs of ``study`` missing from the store at ``store_path``.
+
+    Args:
+        study: a :class:`r4pin.study.Study`.
+        store_path: the Zarr store's folder (created if needed).
+        workers: worker processes of the LocalCluster (default: one per core); ignored with
+            ``scheduler`` or ``client``.
+        scheduler: address of an existing Dask scheduler (its workers need r4pin installed).
+        client: an existing ``distributed.Client`` to use (it is left open).
+        progress: a progress bar on ``out`` (runs done, failed, ETA).
+        retry_failed: also recompute runs recorded as "error" or "worker-died".
+
+    Raises:
+        StoreError: the store belongs to another study, or another driver holds it.
+        R4Error: the study extra is not installed.
+    """
+    started = time.perf_counter()
+    runs = study.runs()
+    rows = trace_samples(study, runs)
+    require("dask", "distributed", "zarr")
+    with StudyStore.open(store_path, study, runs, rows) as store:
+        done = store.done()
+        if retry_failed:
+            status = store.status()
+            done &= ~((status == "error") | (status == "worker-died"))
+        todo = [r for r in runs if not done[r.index]]
+        already = len(runs) - len(todo)
+        computed = failed = 0
+        pass_number = None
+        if todo:
+            own = None
+            if client is None:
+                client, own = _client(workers, scheduler)
+            try:
+                pass_number = store.begin_pass(_pass_info(client, scheduler))
+                computed, failed = _drive(client, store, study, todo, rows, pass_number, already, len(runs),
+                                          progress, out)
+            finally:
+                if own is not None:
+                    own()
+        status = store.status()
+        counts = {s: int((status == s).sum()) for s in sorted(set(status.tolist())) if s}
+        counts["not done"] = int((~store.done()).sum())
+    return SweepReport(Path(store_path), len(runs), already, computed, failed, time.perf_counter() - started,
+                       pass_number, counts)
+
+
+def _client(workers, scheduler):
+    """(client, closer): a client of the scheduler at ``scheduler``, or of a new LocalCluster."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler, timeout="30s")
+        return client, client.close
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           env=WORKER_ENV)
+    client = Client(cluster)
+
+    def close():
+        client.close()
+        cluster.close()
+
+    return client, close
+
+
+def _pass_info(client, scheduler) -> dict:
+    import socket
+
+    from .. import __version__
+
+    workers = client.scheduler_info(n_workers=-1).get("workers", {}) if hasattr(client, "scheduler_info") else {}
+    return {"host": socket.gethostname(), "driver_pid": os.getpid(), "r4pin": __version__,
+            "scheduler": scheduler or "local", "workers": len(workers)}
+
+
+def _drive(client, store, study, todo, rows, pass_number, already, total, progress, out):
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    token = f"{pass_number}-{os.getpid()}"
+    index = {}
+    futures = []
+    for run in todo:
+        key = f"r4pin-run-{run.run_id}-{token}"
+        index[key] = run.index
+        futures.append(client.submit(_task, run.config.to_dict(), study.traces_every, rows, key=key, pure=False))
+    bar = tqdm(total=total, initial=already, unit="run", desc=study.name, file=out, disable=not progress,
+               dynamic_ncols=True, smoothing=0.05)
+    computed = failed = 0
+    try:
+        for future in as_completed(futures):
+            try:
+                record = future.result()
+            except Exception as exc:  # infrastructure: the task killed its workers (KilledWorker) or was lost
+                record = {"status": "worker-died", "error": f"{type(exc).__name__}: {exc}",
+                          "metrics": {}, "info": {"finished_at": time.time()}}
+            store.write(index[future.key], record, pass_number)
+            future.release()
+            computed += 1
+            failed += record["status"] in ("error", "worker-died")
+            bar.update()
+            bar.set_postfix(failed=failed, refresh=False)
+    finally:
+        bar.close()
+        client.cancel([f for f in futures if not f.done()])
+    return computed, failed

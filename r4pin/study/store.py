@@ -1,0 +1,240 @@
+"""The Zarr store of a study: one row per run, written by the driver as each run finishes.
+
+Layout (Zarr v3, a local folder; every array has the dimension names xarray reads):
+
+- root attributes: ``format``, ``study`` (the study as a table), ``study_toml``,
+  ``fingerprint``, ``layout`` ("ready" once every array exists), ``passes``
+  (one entry per ``r4pin sweep`` invocation that computed something);
+- written once at creation: ``run`` (run ids), ``draw``, ``config`` (each
+  run's RunConfig as JSON, with the resolved robot and plant parameters), one
+  ``value.<dimension>`` array per dimension, the ``metric`` and ``info_field``
+  name coordinates (and ``trace_t``);
+- written per run, one chunk per run: ``metrics`` (run, metric),
+  ``run_info`` (run, info_field), ``status``, ``error``, ``worker``, optionally
+  ``trace_error`` (run, trace_t, axis) and ``trace_tau`` (run, trace_t, motor),
+  and last ``done`` (run): 1 once that run's row is complete.
+
+Why a crash never leaves a half-written run counted as done: each run's
+data sits in chunks of its own (one file per array, chunk size 1 along
+``run``), Zarr's LocalStore writes every file through a temporary file and
+a rename (a reader sees the old file or the new one, never a part), and the
+driver writes ``done`` only after every other array of the run returned. A
+run whose ``done`` is not 1 is recomputed and overwritten. This holds
+against a killed process; Zarr does not fsync, so after a power loss the
+file system's own ordering decides. One driver at a time: an exclusive
+``flock`` on the store's folder (released by the kernel when the driver dies).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import R4Error
+from .record import INFO, METRICS
+
+__all__ = ["StudyStore", "StoreError", "open_results", "FORMAT"]
+
+FORMAT = "r4pin.study/1"
+
+
+class StoreError(R4Error):
+    """A store cannot be used for this study (another study's store, another driver writing it, not a store)."""
+
+
+def require(*modules: str):
+    """Import the study extra's modules, or say how to install them."""
+    import importlib
+
+    try:
+        return [importlib.import_module(m) for m in modules]
+    except ImportError as exc:
+        raise R4Error(f"studies need the 'study' extra ({exc.name} is missing): pip install \"r4pin[study]\"") from exc
+
+
+def _dim_array(values: list):
+    """A column for a dimension's values: float, bool or int arrays when they all are, else strings (JSON)."""
+    if all(isinstance(v, bool) for v in values):
+        return np.array(values, dtype=bool)
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return np.array(values, dtype=float)
+    shapes = {np.shape(v) for v in values}
+    if len(shapes) == 1 and shapes != {()} and all(isinstance(x, (int, float)) for v in values
+                                                    for x in np.ravel(v)):
+        return np.array(values, dtype=float)
+    return np.array([v if isinstance(v, str) else json.dumps(v) for v in values], dtype=str)
+
+
+class StudyStore:
+    """A study's store (open it with :meth:`open`)."""
+
+    def __init__(self, path: Path, group, lock_fd: int | None):
+        self.path, self.group, self._lock = path, group, lock_fd
+
+    # ---------------------------------------------------------------- opening
+    @classmethod
+    def open(cls, path, study, runs, trace_samples: int = 0) -> StudyStore:
+        """Open the store of ``study`` at ``path`` for writing, creating it if needed (locks it)."""
+        (zarr,) = require("zarr")
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise StoreError(f"{path}: exists and is not a folder (a study store is a folder)")
+        path.mkdir(parents=True, exist_ok=True)
+        lock = _lock(path)
+        try:
+            state = _state(path, zarr)
+            if state == "foreign":
+                raise StoreError(f"{path}: the folder holds other files and is not an r4pin study store; "
+                                 "choose a new --out")
+            if state == "ready":
+                group = zarr.open_group(str(path), mode="r+")
+                if group.attrs.get("fingerprint") != study.fingerprint:
+                    other, mark = group.attrs["study"]["study"]["name"], group.attrs["fingerprint"][:12]
+                    raise StoreError(f"{path}: holds the results of another study ({other!r}, fingerprint {mark}); "
+                                     f"this one is {study.name!r} ({study.fingerprint[:12]}): choose a new --out, "
+                                     "or delete the store")
+                _clean_partials(path)
+            else:  # new, or creation interrupted before anything was computed: (re)create
+                group = _create(zarr, path, study, runs, trace_samples)
+            return cls(path, group, lock)
+        except BaseException:
+            os.close(lock)
+            raise
+
+    def close(self) -> None:
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ---------------------------------------------------------------- reading
+    def done(self) -> np.ndarray:
+        """(N,) bool: runs whose row is complete."""
+        return self.group["done"][:] == 1
+
+    def status(self) -> np.ndarray:
+        return self.group["status"][:]
+
+    # ---------------------------------------------------------------- writing
+    def begin_pass(self, info: dict) -> int:
+        """Record a new driver pass; return its number (1, 2, ...)."""
+        passes = list(self.group.attrs.get("passes", []))
+        number = len(passes) + 1
+        passes.append({"pass": number, "started_at": time.time(), **info})
+        self.group.attrs["passes"] = passes
+        return number
+
+    def write(self, index: int, record: dict, pass_number: int) -> None:
+        """Write run ``index``'s row (data first, then its done marker)."""
+        g = self.group
+        g["metrics"][index, :] = np.array([record["metrics"].get(m, math.nan) for m in METRICS])
+        info = dict(record.get("info", {}), **{"pass": float(pass_number)})
+        g["run_info"][index, :] = np.array([info.get(k, math.nan) for k in INFO], dtype=float)
+        g["status"][index] = record["status"]
+        g["error"][index] = record.get("error", "")
+        g["worker"][index] = record.get("worker", "")
+        if "trace_error" in g and "trace_error" in record:
+            g["trace_error"][index] = record["trace_error"]
+            g["trace_tau"][index] = record["trace_tau"]
+        g["done"][index] = 1  # last: the row is complete
+
+
+def _lock(path: Path) -> int:
+    import fcntl
+
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise StoreError(f"{path}: another r4pin sweep is writing this store") from None
+    return fd
+
+
+def _state(path: Path, zarr) -> str:
+    names = [p.name for p in path.iterdir()]
+    if not names:
+        return "new"
+    if "zarr.json" not in names:
+        return "foreign"
+    try:
+        attrs = zarr.open_group(str(path), mode="r").attrs
+    except Exception:
+        return "foreign"
+    if attrs.get("format") != FORMAT:
+        return "foreign"
+    return "ready" if attrs.get("layout") == "ready" else "incomplete"
+
+
+def _clean_partials(path: Path) -> None:
+    """Remove the temporary files a killed writer can leave (zarr writes ``<key>.<uuid>.partial``, then renames)."""
+    for p in path.rglob("*.partial"):
+        p.unlink(missing_ok=True)
+
+
+def _create(zarr, path: Path, study, runs, trace_samples: int):
+    from .. import __version__
+
+    g = zarr.open_group(str(path), mode="w", attributes={
+        "format": FORMAT, "layout": "creating", "study": json.loads(json.dumps(study.to_dict(), default=list)),
+        "study_toml": study.to_toml(), "fingerprint": study.fingerprint, "r4pin": __version__,
+        "run_count": len(runs), "metrics": list(study.metrics)})
+    n = len(runs)
+
+    def static(name, data, dims):
+        data = np.asarray(data)
+        arr = g.create_array(name, shape=data.shape, chunks=data.shape or None, dtype=data.dtype if data.dtype.kind
+                             != "U" else str, dimension_names=dims)
+        arr[...] = data
+        return arr
+
+    static("run", np.array([r.run_id for r in runs], dtype=str), ("run",))
+    static("draw", np.array([r.draw for r in runs], dtype=np.int64), ("run",))
+    static("config", np.array([json.dumps({"config": r.config.to_dict(),
+                                           "robot_params": r.config.robot_params().to_dict(),
+                                           "plant_params": r.config.plant_params().to_dict()}) for r in runs],
+                              dtype=str), ("run",))
+    static("metric", np.array(METRICS, dtype=str), ("metric",))
+    static("info_field", np.array(INFO, dtype=str), ("info_field",))
+    dims = []
+    for d in study.dimensions:
+        col = _dim_array([r.values[d.label] for r in runs])
+        name = "value." + d.label.replace("[", "_").replace("]", "").replace("/", "_")
+        static(name, col, ("run", *(f"{name}.{k}" for k in range(col.ndim - 1))))
+        dims.append({"name": d.label, "array": name})
+
+    def per_run(name, shape, dtype, fill, dims_):
+        g.create_array(name, shape=(n, *shape), chunks=(1, *shape), dtype=dtype, fill_value=fill,
+                       dimension_names=("run", *dims_))
+
+    per_run("metrics", (len(METRICS),), "f8", math.nan, ("metric",))
+    per_run("run_info", (len(INFO),), "f8", math.nan, ("info_field",))
+    for name in ("status", "error", "worker"):
+        per_run(name, (), str, "", ())
+    if trace_samples:
+        every = study.traces_every
+        static("trace_t", np.arange(trace_samples) * every * runs[0].config.robot_params().sample_time, ("trace_t",))
+        per_run("trace_error", (trace_samples, 3), "f8", math.nan, ("trace_t", "axis"))
+        per_run("trace_tau", (trace_samples, 4), "f8", math.nan, ("trace_t", "motor"))
+    per_run("done", (), "u1", 0, ())
+    g.attrs.update({"dimensions": dims, "layout": "ready"})  # last: the layout is complete
+    return g
+
+
+def open_results(path):
+    """The store as an ``xarray.Dataset`` (dimension ``run``; ``done`` says which rows are complete)."""
+    xr, zarr = require("xarray", "zarr")
+    path = Path(path)
+    if not path.is_dir() or _state(path, zarr) not in ("ready",):
+        raise StoreError(f"{path}: not a complete r4pin study store")
+    return xr.open_zarr(str(path), consolidated=False, chunks=None)
