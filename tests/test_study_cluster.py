@@ -1,0 +1,211 @@
+"""Studies on a real Dask LocalCluster (two worker processes) and a real Zarr store: results equal serial
+r4pin.simulate runs; a raising run is recorded; a killed driver resumes exactly; a killed worker's run is retried."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+import r4pin  # noqa: E402
+from r4pin.study.engine import WORKER_ENV, run_study  # noqa: E402
+from r4pin.study.record import INFO, METRICS, flat_metrics  # noqa: E402
+from r4pin.study.spec import Study  # noqa: E402
+from r4pin.study.store import open_results  # noqa: E402
+from r4pin.study.summary import summarize  # noqa: E402
+
+SMALL = """
+[study]
+name = "small"
+seed = 11
+draws = 3
+
+[base]
+case = "spiral-quick"
+duration = 0.03
+window = [0.0, 0.03]
+[base.plant]
+kind = "simplified"
+
+[[grid]]
+path = "controller.kind"
+values = ["pid", "dual-space"]
+
+[[random]]
+path = "plant.params.leg_arm_length_errors"
+low = -2e-4
+high = 2e-4
+
+[[random]]
+path = "plant.payload"
+low = 0.0
+high = 0.1
+
+[[contrast]]
+name = "improvement"
+dimension = "controller.kind"
+baseline = "pid"
+"""
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      env=WORKER_ENV) as cluster, Client(cluster) as c:
+        yield c
+
+
+def _small(tmp_path, text=SMALL):
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    return Study.load(path)
+
+
+def _serial(values: dict, controller_kind: str):
+    """The same run built by hand from r4pin's public API, simulated in this process."""
+    p = r4pin.R4Params()
+    plant_params = p.replace(leg_arm_length_errors=tuple(values["plant.params.leg_arm_length_errors"]),
+                             plate_mass=p.plate_mass + values["plant.payload"])
+    plant = r4pin.SimplifiedModel(plant_params)
+    controller = r4pin.CartesianPID(p) if controller_kind == "pid" else r4pin.DualSpace(p)
+    trajectory = r4pin.Spiral(ramp_start=0.0, ramp_duration=1.0, duration=1.0)
+    result = r4pin.simulate(trajectory, controller, plant, duration=0.03)
+    return flat_metrics(r4pin.metrics(result, window=(0.0, 0.03)), float(result.t[-1]))
+
+
+def test_sweep_matches_serial_runs_and_records_a_failing_run(tmp_path, client):
+    study = _small(tmp_path)
+    store = tmp_path / "small.zarr"
+    report = run_study(study, store, client=client, progress=False)
+    assert (report.total, report.computed, report.failed) == (6, 6, 0)
+    ds = open_results(store)
+    metrics = ds["metrics"].values
+    for i, run in enumerate(study.runs()):
+        assert str(ds["run"].values[i]) == run.run_id and ds["done"].values[i] == 1
+        assert str(ds["status"].values[i]) == "completed"
+        expected = _serial(run.values, run.values["controller.kind"])
+        # same code, same inputs, another process: identical floating-point operations
+        np.testing.assert_array_equal(metrics[i], [expected[m] for m in METRICS])
+        assert json.loads(str(ds["config"].values[i]))["config"] == run.config.to_dict()
+    # the summary's paired contrast is 100·(1 − dual-space/pid) of the same draw
+    rmse = metrics[:, METRICS.index("rmse_x")]
+    hand = [100 * (1 - rmse[2 * d + 1] / rmse[2 * d]) for d in range(3)]
+    got = summarize(store).contrasts[0]["by"]["dual-space"]
+    assert got["n"] == 3 and got["min"] == pytest.approx(min(hand), rel=1e-12)
+    assert got["max"] == pytest.approx(max(hand), rel=1e-12)
+
+    # a study whose short-forearm plant cannot reach the pick-and-place start: those runs raise on the
+    # worker (UnreachableError in r4pin.simulate), are recorded with their error, and the others complete
+    mixed = Study.from_dict({"study": {"name": "mixed"}, "base": {
+        "case": "pick-and-place", "duration": 0.02, "plant": {"kind": "simplified"}}, "grid": [
+        {"path": "controller.kind", "values": ["pid", "dual-space"]},
+        {"path": "plant.params.forearm_length", "values": [0.53, 0.38]}]})
+    report = run_study(mixed, tmp_path / "mixed.zarr", client=client, progress=False)
+    assert (report.computed, report.failed) == (4, 2)
+    ds = open_results(tmp_path / "mixed.zarr")
+    short = ds["value.plant.params.forearm_length"].values == 0.38
+    assert (ds["status"].values[short] == "error").all() and (ds["status"].values[~short] == "completed").all()
+    assert all(str(e).startswith("UnreachableError: the trajectory leaves the workspace for the plant")
+               for e in ds["error"].values[short])
+    assert np.isnan(ds["metrics"].values[short]).all() and np.isfinite(ds["metrics"].values[~short, 0]).all()
+
+
+def _done(store) -> np.ndarray:
+    import zarr
+
+    try:
+        return zarr.open_group(str(store), mode="r")["done"][:] == 1
+    except Exception:  # not created yet
+        return np.zeros(0, dtype=bool)
+
+
+def test_killed_driver_resumes_exactly(tmp_path, client):
+    import psutil
+
+    text = SMALL.replace("draws = 3", "draws = 10").replace("duration = 0.03", "duration = 0.2")
+    study = _small(tmp_path, text)
+    n = len(study.runs())
+    store = tmp_path / "resume.zarr"
+    cmd = [sys.executable, "-m", "r4pin", "sweep", str(tmp_path / "study.toml"), "--out", str(store),
+           "--workers", "2", "--no-progress"]
+    driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    workers = []
+    while time.monotonic() < deadline:  # wait until some runs are done (polling the store, not guessing)
+        if not workers:
+            workers = [p for p in psutil.Process(driver.pid).children(recursive=True)]
+        if _done(store).sum() >= 3:
+            break
+        assert driver.poll() is None, driver.communicate()
+        time.sleep(0.02)
+    workers = psutil.Process(driver.pid).children(recursive=True) or workers
+    driver.send_signal(signal.SIGKILL)
+    driver.wait()
+    killed_at = time.monotonic()
+    done_before = _done(store)
+    assert 3 <= done_before.sum() < n, "the kill came too late to test a resume"
+    # the workers notice that their driver is gone and exit (distributed's parent-death pipe)
+    gone, alive = psutil.wait_procs(workers, timeout=60)
+    assert not alive, f"workers outlived the driver: {alive}"
+    lingered = time.monotonic() - killed_at
+    ds = open_results(store)
+    before = {i: ds["run_info"].values[i].copy() for i in np.flatnonzero(done_before)}
+
+    # resume on another cluster (the suite's): the store alone decides what is missing
+    resume = cmd[:-3] + ["--scheduler", client.cluster.scheduler_address, "--no-progress"]
+    out = subprocess.run(resume, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert f"{done_before.sum()} already done, {n - done_before.sum()} computed now" in out.stdout
+    ds = open_results(store)
+    info = ds["run_info"].values
+    assert (ds["done"].values == 1).all() and set(ds["status"].values.tolist()) == {"completed"}
+    assert len(set(ds["run"].values.tolist())) == n  # one row per run id: no duplicate
+    k_pass = INFO.index("pass")
+    for i in range(n):  # done before the kill: untouched (same pass, same timestamps); the rest: the second pass
+        if done_before[i]:
+            np.testing.assert_array_equal(info[i], before[i])
+            assert info[i, k_pass] == 1
+        else:
+            assert info[i, k_pass] == 2
+    assert len(ds.attrs["passes"]) == 2
+    print(f"workers exited {lingered:.2f} s after the driver's SIGKILL")
+
+
+def test_killed_worker_gets_its_run_retried(tmp_path, client):
+    text = SMALL.replace("duration = 0.03", "duration = 0.6").replace("draws = 3", "draws = 2")
+    study = _small(tmp_path, text)
+    pids = client.run(os.getpid)  # {worker address: pid}
+    killed = {}
+
+    def kill_a_busy_worker():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not killed:
+            for address, keys in client.processing().items():
+                if keys and any(k.startswith("r4pin-run-") for k in keys) and address in pids:
+                    time.sleep(0.05)  # let it start executing
+                    os.kill(pids[address], signal.SIGKILL)
+                    killed[address] = list(keys)
+                    return
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=kill_a_busy_worker)
+    thread.start()
+    report = run_study(study, tmp_path / "retry.zarr", client=client, progress=False)
+    thread.join()
+    assert killed, "no worker was busy"
+    assert report.counts == {"completed": len(study.runs()), "not done": 0}
+    ds = open_results(tmp_path / "retry.zarr")
+    dead_pid = float(pids[next(iter(killed))])
+    run_ids = [k.split("-")[2] for k in next(iter(killed.values()))]
+    rows = [list(ds["run"].values).index(r) for r in run_ids]
+    # every run the dead worker held was computed again, elsewhere
+    assert all(ds["run_info"].values[i, INFO.index("pid")] != dead_pid for i in rows)
+    client.wait_for_workers(2, timeout=60)
