@@ -150,7 +150,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             print(f"r4pin report: error: no committed summary.json in {out} to check against", file=sys.stderr)
             return 1
         with tempfile.TemporaryDirectory(prefix="r4pin-report-") as scratch:
-            diffs = check(out, args.quick, scratch, progress=progress, workers=args.workers)
+            diffs = check(out, args.quick, scratch, progress=progress, workers=args.workers, studies=args.studies)
         if diffs:
             print(f"r4pin report --check: {len(diffs)} number(s) differ from {out / 'summary.json'}:", file=sys.stderr)
             for d in diffs[:50]:
@@ -158,7 +158,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             return 1
         print(f"r4pin report --check: every number of {out / 'summary.json'} reproduced")
         return 0
-    generate(out, quick=args.quick, progress=progress, workers=args.workers)
+    generate(out, quick=args.quick, progress=progress, workers=args.workers, studies=args.studies)
     print(f"wrote {out / 'report.md'}, {out / 'summary.json'} and the figures")
     return 0
 
@@ -237,6 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="regenerate in a scratch folder and compare every number with the summary.json in --out")
     p.add_argument("--workers", type=_positive_int, default=2, help="simulation processes (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--studies", choices=("off", "quick", "report", "full"),
+                   help="size of part 4, the shipped studies on Dask (default: quick with --quick, else report; "
+                   "full: the shipped sizes, hours on two cores today)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("view", help="watch the R4 track in a meshcat scene (browser), or export it as HTML")

@@ -223,6 +223,10 @@ def render(s: dict, timing: dict) -> str:
         "reading (seed 11), the torque computed at t_k applied one sample later, arm lengths of the plant off by "
         "(+0.2, −0.1, 0, +0.15) mm while the controller assumes the nominal ones.")
     add("")
+    # ------------------------------------------------------------------ 4. studies
+    from .study_section import render as render_studies
+
+    L += render_studies(s)
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"

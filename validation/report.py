@@ -238,8 +238,12 @@ def _window(torques: dict, window) -> dict:
 
 # ---------------------------------------------------------------------------------------------- generate
 def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool = True, workers: int = 2,
-             runs_dir: str | Path | None = None) -> dict:
-    """Write report.md, figures and summary.json under ``out``; return the summary."""
+             runs_dir: str | Path | None = None, studies: str | None = None) -> dict:
+    """Write report.md, figures and summary.json under ``out``; return the summary.
+
+    ``studies``: the size of part 4 (validation/study_section.SIZES: "quick", "report", "full"; "off": none;
+    default "quick" with ``quick``, else "report").
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -273,6 +277,18 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         robustness[name] = row
 
     figs = _reproduction_figures(out, quick, done)
+
+    # ---- part 4: the shipped studies (r4pin.study on Dask), validation/study_section.py
+    from .study_section import studies_part
+
+    t_studies = time.perf_counter()
+    size = studies or ("quick" if quick else "report")
+    study_summary = {} if size == "off" else studies_part(out, size, workers=workers, progress=progress)
+    for st in study_summary.values():
+        if isinstance(st, dict):
+            figs.update({f"study_{Path(f).stem.removeprefix('study_')}": f for f in st.get("figures", [])})
+    t_studies = time.perf_counter() - t_studies
+
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -284,9 +300,11 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
         "figures": {**fid["figures"], **figs},
+        "studies": study_summary,
     }
     summary = _round(summary)
-    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "total_s": time.perf_counter() - started,
+    timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "studies_s": t_studies,
+              "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
@@ -375,8 +393,8 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
 
 
 def check(committed_dir: str | Path, quick: bool, scratch: str | Path, progress: bool = True,
-          workers: int = 2) -> list:
+          workers: int = 2, studies: str | None = None) -> list:
     """Regenerate into ``scratch`` and compare with the summary.json in ``committed_dir``."""
     committed = json.loads((Path(committed_dir) / "summary.json").read_text())
-    fresh = generate(scratch, quick=quick, progress=progress, workers=workers)
+    fresh = generate(scratch, quick=quick, progress=progress, workers=workers, studies=studies)
     return compare_summaries(fresh, committed)

@@ -122,15 +122,17 @@ class ControllerConfig:
     """The controller: kind and gains (None: from the nominal robot's Table 3 values).
 
     ``model`` is computed torque's model: ``"simplified"`` (Itot = kffa, Mtot = kffc; the default) or
-    ``"closed-loop"`` (the nominal robot's full model, gravity on).
+    ``"closed-loop"`` (the nominal robot's full model, gravity on). ``kffc = "mtot"`` and
+    ``kffa = "table2"`` take the nominal robot's own Mtot = Mtp + n·Mforearm/2 and Table 2 Itot
+    (so that a study varying the robot's masses keeps a consistent feedforward).
     """
 
     kind: str = "dual-space"
     kp: float | None = None  #: [N/m] (computed torque: [1/s²])
     ki: float | None = None  #: [N/(m·s)] (computed torque: [1/s³])
     kd: float | None = None  #: [N·s/m] (computed torque: [1/s])
-    kffc: float | None = None  #: [kg]
-    kffa: float | None = None  #: [kg·m²]
+    kffc: float | str | None = None  #: [kg], or "mtot"
+    kffa: float | str | None = None  #: [kg·m²], or "table2"
     preload: float | None = None  #: internal preload along the null space [N·m]
     model: str | None = None
 
@@ -310,6 +312,8 @@ def _check(c: RunConfig) -> None:
             continue
         if name not in _ACCEPTS[ctl.kind]:
             _fail(f"controller.{name}", f"'{ctl.kind}' has no gain {name}; it takes {list(_ACCEPTS[ctl.kind])}")
+        if (name, value) in (("kffc", "mtot"), ("kffa", "table2")):
+            continue
         _number(f"controller.{name}", value)
         if name != "preload":
             try:
@@ -406,7 +410,8 @@ def build(config: RunConfig) -> BuiltRun:
         mtot = None if p.mtot is None else p.mtot + p.payload
         plant = SimplifiedModel(plant_params, itot=itot, mtot=mtot)
     c = config.controller
-    gains = {k: getattr(c, k) for k in _ACCEPTS[c.kind] if getattr(c, k) is not None}
+    derived = {"mtot": robot.mtot, "table2": robot.itot_table2}
+    gains = {k: derived.get(getattr(c, k), getattr(c, k)) for k in _ACCEPTS[c.kind] if getattr(c, k) is not None}
     if c.kind == "pid":
         controller = control.CartesianPID(robot, **gains)
     elif c.kind == "dual-space":

@@ -173,6 +173,7 @@ def summarize(store) -> StudySummary:
         base_at = {key[i]: i for i in range(n) if labels[dim][i] == base}
         m = col[c["metric"]]
         by, pairs = {}, {}
+        split = [g for g in categorical if g != dim]  # one row per value and per other categorical label
         for i in range(n):
             j = base_at.get(key[i])
             if labels[dim][i] == base or j is None or not (ok[i] and ok[j]):
@@ -180,7 +181,8 @@ def summarize(store) -> StudySummary:
             a, b = m[i], m[j]
             v = {"improvement_percent": 100.0 * (1.0 - a / b) if b else math.nan, "difference": a - b,
                  "ratio": a / b if b else math.nan}[c["kind"]]
-            pairs.setdefault(labels[dim][i], []).append((i, v))
+            row = ", ".join([str(labels[dim][i])] + [str(labels[g][i]) for g in split])
+            pairs.setdefault(row, []).append((i, v))
         for value, items in pairs.items():
             by[str(value)] = percentiles([v for _, v in items])
             samples[("contrast", c["name"], str(value))] = np.array([v for _, v in items])
@@ -264,19 +266,25 @@ def write_summary(summary: StudySummary, out_dir, prefix: str = "") -> list[Path
         ax.set_title(f"{summary.name}: sensitivity", fontsize=9)
         written.append(_save(fig, out / f"{prefix}sensitivity.png"))
     for m in summary.maps:
+        from matplotlib.colors import LogNorm, Normalize
+
         k = len(m["panels"])
-        fig, axes = plt.subplots(1, k, figsize=(3.2 * k + 0.8, 3.0), squeeze=False)
+        fig, axes = plt.subplots(1, k, figsize=(3.6 * k + 1.0, 3.2), squeeze=False)
         data = np.array([p["median"] for p in m["panels"]], dtype=float)
-        lo, hi = np.nanmin(data) if np.isfinite(data).any() else 0, np.nanmax(data) if np.isfinite(data).any() else 1
+        finite = data[np.isfinite(data)]
+        lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+        # one colour scale for all panels; logarithmic when the medians span more than a decade
+        norm = LogNorm(lo, hi) if lo > 0 and hi > 10 * lo else Normalize(lo, hi)
         for ax, panel in zip(axes[0], m["panels"], strict=True):
-            im = ax.imshow(np.array(panel["median"], dtype=float), origin="lower", aspect="auto", vmin=lo, vmax=hi,
+            im = ax.imshow(np.array(panel["median"], dtype=float), origin="lower", aspect="auto", norm=norm,
                            cmap="viridis")
             ax.set_xticks(range(len(m["x_values"])), [f"{v:g}" for v in m["x_values"]], fontsize=7)
             ax.set_yticks(range(len(m["y_values"])), [f"{v:g}" for v in m["y_values"]], fontsize=7)
             ax.set_xlabel(m["x"], fontsize=8)
             ax.set_ylabel(m["y"], fontsize=8)
             ax.set_title(panel["label"], fontsize=8)
-        fig.colorbar(im, ax=axes[0].tolist(), label=f"median {m['metric']}")
+        fig.tight_layout(rect=(0, 0, 0.88, 1))
+        fig.colorbar(im, ax=axes[0].tolist(), label=f"median {m['metric']}", fraction=0.05)
         written.append(_save(fig, out / f"{prefix}gain_map.png", tight=False))
     return written
 
