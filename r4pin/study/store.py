@@ -213,9 +213,9 @@ def _create(zarr, path: Path, study, runs, trace_samples: int):
         static(name, col, ("run", *(f"{name}.{k}" for k in range(col.ndim - 1))))
         dims.append({"name": d.label, "array": name})
 
-    def per_run(name, shape, dtype, fill, dims_):
+    def per_run(name, shape, dtype, fill, dims_):  # one chunk (file) per run, named c.<run>.0..., no subfolders
         g.create_array(name, shape=(n, *shape), chunks=(1, *shape), dtype=dtype, fill_value=fill,
-                       dimension_names=("run", *dims_))
+                       dimension_names=("run", *dims_), chunk_key_encoding={"name": "default", "separator": "."})
 
     per_run("metrics", (len(METRICS),), "f8", math.nan, ("metric",))
     per_run("run_info", (len(INFO),), "f8", math.nan, ("info_field",))
