@@ -197,3 +197,53 @@ def test_shipped_studies_load_and_are_large_enough():
                                                "plant.itot": "table2"})
     assert len(quick.runs()) == 4
     assert len(studies["gain-map"].with_changes(grids={"controller.kp": [8000.0]}).runs()) == 25
+
+
+def test_store_refuses_another_study_a_second_writer_and_foreign_folders(tmp_path):
+    pytest.importorskip("zarr")
+    from r4pin.study.store import StoreError, StudyStore
+
+    study = _python_study()
+    runs = study.runs()
+    with StudyStore.open(tmp_path / "s.zarr", study, runs) as store:
+        assert not store.done().any() and len(store.done()) == len(runs)
+        with pytest.raises(StoreError, match="another r4pin sweep"):
+            StudyStore.open(tmp_path / "s.zarr", study, runs)
+    other = study.with_changes(draws=4)
+    with pytest.raises(StoreError, match="another study"):
+        StudyStore.open(tmp_path / "s.zarr", other, other.runs())
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not an r4pin study store"):
+        StudyStore.open(tmp_path / "foreign", study, runs)
+    # a store whose creation was interrupted (layout not "ready") is created again
+    import zarr
+
+    zarr.open_group(str(tmp_path / "s.zarr"), mode="r+").attrs["layout"] = "creating"
+    with StudyStore.open(tmp_path / "s.zarr", other, other.runs()) as store:
+        assert len(store.done()) == len(other.runs())
+
+
+def test_cli_reports_bad_studies_without_traceback(tmp_path, capsys):
+    from r4pin.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TOML.replace('path = "plant.payload"', 'path = "plant.paylod"'))
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "s.zarr")]) == 1
+    err = capsys.readouterr().err
+    assert "plant.paylod" in err and "Traceback" not in err
+    assert main(["sweep", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "s.zarr")]) == 1
+    assert "no such study file" in capsys.readouterr().err
+    assert main(["sweep", str(bad)]) == 1  # no --out
+    assert not (tmp_path / "s.zarr").exists()  # nothing was created for a refused study
+    good = tmp_path / "good.toml"
+    good.write_text(TOML)
+    assert main(["sweep", str(good), "--dry-run", "--draws", "1"]) == 0
+    assert "small: 4 runs" in capsys.readouterr().out
+
+
+def test_missing_study_extra_names_the_install_command():
+    from r4pin.study.store import require
+
+    with pytest.raises(r4pin.R4Error, match=r'pip install "r4pin\[study\]"'):
+        require("r4pin_no_such_module")

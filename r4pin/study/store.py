@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -185,7 +186,9 @@ def _clean_partials(path: Path) -> None:
 def _create(zarr, path: Path, study, runs, trace_samples: int):
     from .. import __version__
 
-    g = zarr.open_group(str(path), mode="w", attributes={
+    for child in path.iterdir():  # an interrupted creation's leftovers (the folder itself stays: it holds the lock)
+        shutil.rmtree(child) if child.is_dir() else child.unlink()
+    g = zarr.open_group(str(path), mode="a", attributes={
         "format": FORMAT, "layout": "creating", "study": json.loads(json.dumps(study.to_dict(), default=list)),
         "study_toml": study.to_toml(), "fingerprint": study.fingerprint, "r4pin": __version__,
         "run_count": len(runs), "metrics": list(study.metrics)})
