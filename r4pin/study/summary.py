@@ -167,7 +167,8 @@ def summarize(store) -> StudySummary:
     # paired contrasts: partner = same draw, same other grid labels, baseline on the dimension
     contrasts, targets = [], []
     for c in study.get("contrast", []):
-        dim, base = c["dimension"], str(c["baseline"]) if not isinstance(c["baseline"], float) else c["baseline"]
+        dim, base = c["dimension"], c["baseline"]
+        base = float(base) if isinstance(base, (int, float)) and not isinstance(base, bool) else str(base)
         others = [g for g in grid if g != dim]
         key = [tuple([int(draw[i])] + [labels[g][i] for g in others]) for i in range(n)]
         base_at = {key[i]: i for i in range(n) if labels[dim][i] == base}
