@@ -189,23 +189,25 @@ def test_killed_worker_gets_its_run_retried(tmp_path, client):
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not killed:
             for address, keys in client.processing().items():
-                if keys and any(k.startswith("r4pin-run-") for k in keys) and address in pids:
-                    time.sleep(0.05)  # let it start executing
+                if address in pids and any(k.startswith("r4pin-run-") for k in keys):
                     os.kill(pids[address], signal.SIGKILL)
-                    killed[address] = list(keys)
+                    killed.update(address=address, keys=list(keys), at=time.time())
                     return
-            time.sleep(0.01)
+            time.sleep(0.005)
 
     thread = threading.Thread(target=kill_a_busy_worker)
     thread.start()
     report = run_study(study, tmp_path / "retry.zarr", client=client, progress=False)
     thread.join()
     assert killed, "no worker was busy"
-    assert report.counts == {"completed": len(study.runs()), "not done": 0}
+    assert report.counts == {"completed": len(study.runs()), "not done": 0}  # none lost, none "worker-died"
     ds = open_results(tmp_path / "retry.zarr")
-    dead_pid = float(pids[next(iter(killed))])
-    run_ids = [k.split("-")[2] for k in next(iter(killed.values()))]
-    rows = [list(ds["run"].values).index(r) for r in run_ids]
-    # every run the dead worker held was computed again, elsewhere
-    assert all(ds["run_info"].values[i, INFO.index("pid")] != dead_pid for i in rows)
+    info = ds["run_info"].values
+    dead = float(pids[killed["address"]])
+    rows = [list(ds["run"].values).index(k.split("-")[2]) for k in killed["keys"]]
+    # what the dead worker held either had finished just before the kill, or ran again after it elsewhere
+    again = [i for i in rows if info[i, INFO.index("pid")] != dead]
+    # (one machine, one clock: a rerun starts after the kill; 0.1 s covers time.time() granularity)
+    assert again and all(info[i, INFO.index("started_at")] >= killed["at"] - 0.1 for i in again)
+    assert all(info[i, INFO.index("finished_at")] <= killed["at"] for i in rows if i not in again)
     client.wait_for_workers(2, timeout=60)

@@ -18,9 +18,9 @@ import numpy as np
 
 import r4pin
 from r4pin import PAPER_ITOT
-from r4pin.study.runconfig import CASES as LIBRARY_CASES
-from r4pin.study.runconfig import RunConfig
-from r4pin.study.runconfig import build as build_config
+from r4pin.study import CASES as LIBRARY_CASES
+from r4pin.study import RunConfig
+from r4pin.study import build as build_config
 
 __all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all"]
 

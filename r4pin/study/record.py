@@ -17,7 +17,8 @@ import traceback
 import numpy as np
 
 from ..errors import SimulationDivergedError
-from .runconfig import RunConfig, build
+from .build import build
+from .runconfig import RunConfig
 
 __all__ = ["METRICS", "INFO", "STATUSES", "flat_metrics", "execute", "simulate_config"]
 

@@ -30,11 +30,11 @@ import math
 from dataclasses import dataclass, field, fields
 
 from ..errors import InvalidParameterError
-from ..params import PAPER_ITOT, R4Params
+from ..params import R4Params
 from ..trajectories import PickAndPlace, Spiral
 
-__all__ = ["Case", "CASES", "RunConfig", "ControllerConfig", "PlantConfig", "FrictionConfig", "Options", "BuiltRun",
-           "build", "CONTROLLER_KINDS", "PLANT_KINDS"]
+__all__ = ["Case", "CASES", "RunConfig", "ControllerConfig", "PlantConfig", "FrictionConfig", "Options",
+           "CONTROLLER_KINDS", "PLANT_KINDS", "ACCEPTS", "default_params"]
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ PLANT_KINDS = ("closed-loop", "simplified")
 _GAINS = ("kp", "ki", "kd", "kffc", "kffa", "preload")
 #: Gains each controller kind accepts (ComputedTorque's kp, ki, kd are per unit mass; kffa/kffc set its
 #: simplified model's Itot/Mtot).
-_ACCEPTS = {"pid": ("kp", "ki", "kd", "preload"), "dual-space": _GAINS, "joint-pid": ("kp", "ki", "kd", "kffa"),
+ACCEPTS = {"pid": ("kp", "ki", "kd", "preload"), "dual-space": _GAINS, "joint-pid": ("kp", "ki", "kd", "kffa"),
             "computed-torque": _GAINS}
 _PLANT_ONLY_REFUSED = ("kp", "ki", "kd", "kffc", "kffa", "sample_time")
 _PARAM_FIELDS = tuple(f.name for f in fields(R4Params))
@@ -268,7 +268,7 @@ class RunConfig:
 
 @functools.lru_cache(maxsize=64)
 def _robot(overrides) -> R4Params:
-    return _params("robot", _default_params(), overrides)
+    return _params("robot", default_params(), overrides)
 
 
 @functools.lru_cache(maxsize=64)  # a grid's runs share their plant (e.g. both controllers of a draw)
@@ -280,7 +280,7 @@ def _plant(robot_overrides, plant_overrides, payload: float) -> R4Params:
 
 
 @functools.cache
-def _default_params() -> R4Params:
+def default_params() -> R4Params:
     return R4Params()
 
 
@@ -310,8 +310,8 @@ def _check(c: RunConfig) -> None:
         value = getattr(ctl, name)
         if value is None:
             continue
-        if name not in _ACCEPTS[ctl.kind]:
-            _fail(f"controller.{name}", f"'{ctl.kind}' has no gain {name}; it takes {list(_ACCEPTS[ctl.kind])}")
+        if name not in ACCEPTS[ctl.kind]:
+            _fail(f"controller.{name}", f"'{ctl.kind}' has no gain {name}; it takes {list(ACCEPTS[ctl.kind])}")
         if (name, value) in (("kffc", "mtot"), ("kffa", "table2")):
             continue
         _number(f"controller.{name}", value)
@@ -374,66 +374,3 @@ def _check(c: RunConfig) -> None:
     if w is not None and not (0.0 <= w[0] <= w[1] <= duration + 1e-9):
         _fail("window", f"the metrics window [{w[0]}, {w[1]}] s must lie within the run [0, {duration}] s "
                         "(set window, or a longer duration)")
-
-
-@dataclass(frozen=True)
-class BuiltRun:
-    """What a :class:`RunConfig` becomes: call ``r4pin.simulate(trajectory, controller, plant, **simulate_kwargs)``.
-
-    ``window`` and ``stop_times`` are the arguments of :func:`r4pin.metrics` for this run.
-    """
-
-    trajectory: object
-    controller: object
-    plant: object
-    simulate_kwargs: dict
-    window: tuple[float, float] | None
-    stop_times: tuple[float, ...] | None
-
-
-def build(config: RunConfig) -> BuiltRun:
-    """Build the trajectory, controller and plant of a run (the closed-loop models import Pinocchio here)."""
-    from .. import control
-    from ..simplified import SimplifiedModel
-
-    robot, plant_params = config.robot_params(), config.plant_params()
-    p = config.plant
-    if p.kind == "closed-loop":
-        from .. import ClosedLoopModel, Friction
-
-        friction = None if p.friction is None else Friction(p.friction.viscous, p.friction.coulomb,
-                                                            p.friction.coulomb_velocity)
-        plant = ClosedLoopModel(plant_params, gravity=True if p.gravity is None else p.gravity, friction=friction,
-                                forearm="rod" if p.forearm is None else p.forearm)
-    else:
-        itot = PAPER_ITOT if p.itot is None else (plant_params.itot_table2 if p.itot == "table2" else p.itot)
-        mtot = None if p.mtot is None else p.mtot + p.payload
-        plant = SimplifiedModel(plant_params, itot=itot, mtot=mtot)
-    c = config.controller
-    derived = {"mtot": robot.mtot, "table2": robot.itot_table2}
-    gains = {k: derived.get(getattr(c, k), getattr(c, k)) for k in _ACCEPTS[c.kind] if getattr(c, k) is not None}
-    if c.kind == "pid":
-        controller = control.CartesianPID(robot, **gains)
-    elif c.kind == "dual-space":
-        controller = control.DualSpace(robot, **gains)
-    elif c.kind == "joint-pid":
-        controller = control.JointPID(robot, **gains)
-    else:
-        itot, mtot = gains.pop("kffa", None), gains.pop("kffc", None)
-        if c.model == "closed-loop":
-            from .. import ClosedLoopModel
-
-            model = ClosedLoopModel(robot)
-        else:
-            model = SimplifiedModel(robot, itot=robot.kffa if itot is None else itot, mtot=mtot)
-        controller = control.ComputedTorque(model, **gains)
-    case = CASES[config.case]
-    trajectory = case.trajectory()
-    o = config.options
-    kwargs = {"duration": config.run_duration, "substeps": o.substeps, "quantization": o.quantization,
-              "noise": o.noise, "delay": o.delay, "seed": o.seed}
-    stops = tuple(trajectory.stop_times) if case.stops else None
-    if stops is not None:
-        end = config.run_duration if config.run_duration is not None else trajectory.duration
-        stops = tuple(t for t in stops if t <= end + 1e-9) or None
-    return BuiltRun(trajectory, controller, plant, kwargs, config.metrics_window, stops)
