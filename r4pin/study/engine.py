@@ -66,6 +66,9 @@ def run_study(study, store_path, *, workers: int | None = None, scheduler: str |
               progress: bool = True, retry_failed: bool = False, out=sys.stderr) -> SweepReport:
     """Compute the runs of ``study`` missing from the store at ``store_path``.
 
+    The LocalCluster's workers are spawned processes: from a script, call this under
+    ``if __name__ == "__main__":``.
+
     Args:
         study: a :class:`r4pin.study.Study`.
         store_path: the Zarr store's folder (created if needed).

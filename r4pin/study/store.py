@@ -76,6 +76,9 @@ class StudyStore:
 
     def __init__(self, path: Path, group, lock_fd: int | None):
         self.path, self.group, self._lock = path, group, lock_fd
+        # the per-run arrays, opened once (group[name] reads the array's metadata again every time)
+        self._arrays = {name: group[name] for name in ("metrics", "run_info", "status", "error", "worker", "done",
+                                                       "trace_error", "trace_tau") if name in group}
 
     # ---------------------------------------------------------------- opening
     @classmethod
@@ -121,10 +124,10 @@ class StudyStore:
     # ---------------------------------------------------------------- reading
     def done(self) -> np.ndarray:
         """(N,) bool: runs whose row is complete."""
-        return self.group["done"][:] == 1
+        return self._arrays["done"][:] == 1
 
     def status(self) -> np.ndarray:
-        return self.group["status"][:]
+        return self._arrays["status"][:]
 
     # ---------------------------------------------------------------- writing
     def begin_pass(self, info: dict) -> int:
@@ -137,17 +140,17 @@ class StudyStore:
 
     def write(self, index: int, record: dict, pass_number: int) -> None:
         """Write run ``index``'s row (data first, then its done marker)."""
-        g = self.group
-        g["metrics"][index, :] = np.array([record["metrics"].get(m, math.nan) for m in METRICS])
+        a = self._arrays
+        a["metrics"][index, :] = np.array([record["metrics"].get(m, math.nan) for m in METRICS])
         info = dict(record.get("info", {}), **{"pass": float(pass_number)})
-        g["run_info"][index, :] = np.array([info.get(k, math.nan) for k in INFO], dtype=float)
-        g["status"][index] = record["status"]
-        g["error"][index] = record.get("error", "")
-        g["worker"][index] = record.get("worker", "")
-        if "trace_error" in g and "trace_error" in record:
-            g["trace_error"][index] = record["trace_error"]
-            g["trace_tau"][index] = record["trace_tau"]
-        g["done"][index] = 1  # last: the row is complete
+        a["run_info"][index, :] = np.array([info.get(k, math.nan) for k in INFO], dtype=float)
+        a["status"][index] = record["status"]
+        a["error"][index] = record.get("error", "")
+        a["worker"][index] = record.get("worker", "")
+        if "trace_error" in a and "trace_error" in record:
+            a["trace_error"][index] = record["trace_error"]
+            a["trace_tau"][index] = record["trace_tau"]
+        a["done"][index] = 1  # last: the row is complete
 
 
 def _lock(path: Path) -> int:
