@@ -244,6 +244,10 @@ def render(s: dict, timing: dict) -> str:
         L += render_failure(s["failure"], number="5.6")
     if "identification" in s:  # section 6
         L.extend(_identification(s))
+    if "studies" in s:  # section 7
+        from .study_section import render as render_studies
+
+        L += render_studies(s)
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"

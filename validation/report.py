@@ -264,11 +264,13 @@ def mujoco_part(quick: bool) -> dict:
 
 
 def generate(out: str | Path, quick: bool = False, progress: bool = True, workers: int = 2,
-             runs_dir: str | Path | None = None, keep_runs: bool = False) -> dict:
+             runs_dir: str | Path | None = None, keep_runs: bool = False, studies: str | None = None) -> dict:
     """Write report.md, figures and summary.json under ``out``; return the summary.
 
     The simulation runs are saved (``.npz`` with their configuration) under
     ``runs_dir``, or ``out/runs`` with ``keep_runs``; by default not at all.
+    ``studies``: the size of section 7 (validation/study_section.SIZES: "quick", "report", "full"; "off":
+    none; default "quick" with ``quick``, else "report").
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -317,6 +319,18 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
     t_ident = time.perf_counter()
     ident = identification_part(out, quick, progress)  # section 5 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
+
+    # section 7: the shipped studies (r4pin.study on Dask), validation/study_section.py
+    from .study_section import studies_part
+
+    t_studies = time.perf_counter()
+    size = studies or ("quick" if quick else "report")
+    study_summary = {} if size == "off" else studies_part(out, size, workers=workers, progress=progress)
+    for st in study_summary.values():
+        if isinstance(st, dict):
+            figs.update({f"study_{Path(f).stem.removeprefix('study_')}": f for f in st.get("figures", [])})
+    t_studies = time.perf_counter() - t_studies
+
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -333,12 +347,13 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
         "failure": failure,
         "identification": ident,
         "mujoco": {k: v for k, v in mj.items() if k != "version"},
+        "studies": study_summary,
     }
     if mj.get("version"):
         summary["versions"]["mujoco"] = mj["version"]
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
-              "mujoco_s": t_mj, "total_s": time.perf_counter() - started,
+              "mujoco_s": t_mj, "studies_s": t_studies, "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
@@ -427,14 +442,14 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
 
 
 def check(committed_dir: str | Path, quick: bool, scratch: str | Path, progress: bool = True,
-          workers: int = 2) -> tuple[list, list]:
+          workers: int = 2, studies: str | None = None) -> tuple[list, list]:
     """Regenerate into ``scratch`` and compare with the summary.json in ``committed_dir``.
 
     Returns (differences, notes). Without MuJoCo here, the MuJoCo section is
     not compared (a note says so) rather than reported as missing.
     """
     committed = json.loads((Path(committed_dir) / "summary.json").read_text())
-    fresh = generate(scratch, quick=quick, progress=progress, workers=workers)
+    fresh = generate(scratch, quick=quick, progress=progress, workers=workers, studies=studies)
     notes = []
     if not fresh.get("mujoco", {}).get("available", False) and committed.get("mujoco", {}).get("available", False):
         notes.append(f"the MuJoCo section is not compared: {fresh['mujoco'].get('reason')}")
