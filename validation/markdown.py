@@ -43,6 +43,10 @@ def render(s: dict, timing: dict) -> str:
         from .capability_markdown import capability_headline
 
         add(f"- {capability_headline(s['capability'])}")
+    if "timing" in s:  # section 6 (issue 16)
+        from .timing_markdown import timing_headline
+
+        add(f"- {timing_headline(s['timing'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -233,6 +237,10 @@ def render(s: dict, timing: dict) -> str:
         L += render_capability(s["capability"], number=4)
     if "identification" in s:  # section 5
         L.extend(_identification(s))
+    if "timing" in s:  # section 6
+        from .timing_markdown import render_timing
+
+        L += render_timing(s["timing"], number=6)
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"

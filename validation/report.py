@@ -10,6 +10,8 @@ Three parts:
    noise, a one-sample delay and leg geometric errors.
 4. Identification (validation/identification_study.py): the robot's
    parameters recovered from simulated encoder and torque records.
+6. The fastest cycle (validation/timing_study.py): time-optimal cycles under
+   the torque limits, four motors and three, and their tracking.
 
 Every number of report.md is in summary.json (schema: validation/README.md).
 ``--quick`` runs smaller variants of every part (used by the tests);
@@ -286,6 +288,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
     t_ident = time.perf_counter()
     ident = identification_part(out, quick, progress)  # section 4 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
+    # --- section 6: the fastest cycle, time-optimal under the torque limits (issue 16)
+    from .timing_study import timing_part
+
+    t_cycle = time.perf_counter()
+    cycle_timing = timing_part(out, quick, progress)
+    t_cycle = time.perf_counter() - t_cycle
+    # ---
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -297,12 +306,14 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
         "figures": {**fid["figures"], **figs, **capability["figures"],
-                    "identification_cross_validation": ident["figure"]},
+                    "identification_cross_validation": ident["figure"], **cycle_timing["figures"]},
         "capability": capability,
         "identification": ident,
+        "timing": cycle_timing,  # section 6
     }
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
+              "timing_s": t_cycle,
               "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render

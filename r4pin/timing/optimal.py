@@ -1,0 +1,252 @@
+"""Time-optimal path parametrisation of the R4 under its torque limits, by TOPP-RA (``toppra``).
+
+:func:`time_optimal` retimes one rest-to-rest move: the fastest s(t) along a geometric
+path (:mod:`r4pin.timing.paths`) with the plate force a·s̈ + b·ṡ² + c inside the set the
+torque bounds reach (:mod:`r4pin.timing.coefficients`: the exact zonotope, or the
+2-norm split), optionally with a motor-speed limit |q̇_i| ≤ ω (an assumption: the paper
+gives none). TOPP-RA (Pham & Pham 2018) solves it on a grid of N + 1 points: the
+controllable sets backwards, then the greedy forward pass; its result is piecewise
+constant s̈ between gridpoints (bang-bang), ṡ² piecewise linear in s. :func:`optimal_cycle`
+does every move of a :class:`Cycle`.
+
+Numerical cap: ṡ² ≤ :data:`SPEED_CAP` (s per move: no move faster than 1 ms) is always
+imposed; toppra's seidel solver needs a finite bound where x' = 0 (the stops of the
+paper's moves), and :attr:`TimedMove.cap_active` says whether it ever binds elsewhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..capability import STANDARD_GRAVITY, model_params, torque_bounds
+from ..errors import InvalidParameterError, R4Error
+from .coefficients import SPLITS, terms_function
+from .cycles import Cycle
+
+__all__ = ["TimingDependencyError", "InfeasiblePathError", "TimedMove", "CycleTiming", "time_optimal",
+           "optimal_cycle", "grid_points", "require_toppra", "SPEED_CAP"]
+
+#: Upper bound on ṡ² [1/s²] imposed on every move (see the module docstring)
+SPEED_CAP = 1e6
+
+
+class TimingDependencyError(R4Error, ImportError):
+    """``toppra`` cannot be imported."""
+
+
+class InfeasiblePathError(R4Error, ValueError):
+    """No parametrisation of the path meets the limits (or TOPP-RA failed numerically)."""
+
+
+def require_toppra():
+    """Import toppra (and r4pin's constraints on it), or raise :class:`TimingDependencyError`."""
+    try:
+        import toppra.algorithm  # noqa: F401
+
+        from . import _toppra
+    except ImportError as exc:
+        raise TimingDependencyError(f"the time-optimal parametrisation needs toppra ({exc}): "
+                                    "pip install \"toppra>=0.6.10\" (a dependency of r4pin)") from exc
+    return _toppra
+
+
+@dataclass(frozen=True)
+class TimedMove:
+    """A time-optimal parametrisation s(t) of one move: constant s̈ on each grid segment.
+
+    Attributes:
+        path: the geometric path; gridpoints: (N+1,) s_i; sd: (N+1,) ṡ_i [1/s];
+        sdd: (N,) s̈ on segment i [1/s²] (= (ṡ²_{i+1} − ṡ²_i)/(2Δs_i));
+        times: (N+1,) t_i [s]; duration: t_N [s].
+        bounds: (4,) torque bounds used [N·m] (after the margin); split: "exact" or "2-norm";
+        margin: share of the limits kept for feedback; motor_speed: ω [rad/s] or None;
+        cap_active: ṡ² reached :data:`SPEED_CAP` at some inner gridpoint.
+    """
+
+    path: object
+    gridpoints: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    times: np.ndarray
+    duration: float
+    bounds: np.ndarray
+    split: str
+    margin: float
+    motor_speed: float | None
+    cap_active: bool
+    _integral: np.ndarray = field(repr=False)
+
+    def state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """s, ṡ [1/s], s̈ [1/s²] at times t (any shape) [s]; s = 0 before 0 and 1 after the end (at rest)."""
+        t = np.asarray(t, dtype=float)
+        i, tau = self._segment(t)
+        s0, v0, u = self.gridpoints[i], self.sd[i], self.sdd[i]
+        inside = (t >= 0) & (t <= self.duration)
+        s = np.where(t < 0, self.gridpoints[0], np.where(t > self.duration, self.gridpoints[-1],
+                                                         s0 + v0 * tau + 0.5 * u * tau**2))
+        return s, np.where(inside, v0 + u * tau, 0.0), np.where(inside, u, 0.0)
+
+    def integral(self, t) -> np.ndarray:
+        """∫₀ᵗ s dt' [s] (exact: s is quadratic on each segment), t any shape."""
+        t = np.asarray(t, dtype=float)
+        i, tau = self._segment(t)
+        inner = self._integral[i] + self.gridpoints[i] * tau + 0.5 * self.sd[i] * tau**2 + self.sdd[i] * tau**3 / 6
+        after = self._integral[-1] + self.gridpoints[-1] * (t - self.duration)
+        return np.where(t < 0, 0.0, np.where(t > self.duration, after, inner))
+
+    def plate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x [m], ẋ [m/s], ẍ [m/s²], each t.shape + (3,)."""
+        s, sd, sdd = self.state(t)
+        flat = s.reshape(-1)
+        xs, xss = self.path(flat, 1), self.path(flat, 2)
+        v = xs * sd.reshape(-1, 1)
+        a = xs * sdd.reshape(-1, 1) + xss * sd.reshape(-1, 1) ** 2
+        shape = np.shape(t) + (3,)
+        return self.path(flat).reshape(shape), v.reshape(shape), a.reshape(shape)
+
+    def sample_times(self, per_segment: int = 4) -> np.ndarray:
+        """Every t_i and ``per_segment`` − 1 instants evenly inside each segment [s]."""
+        frac = np.arange(per_segment) / per_segment
+        inner = self.times[:-1, None] + frac * np.diff(self.times)[:, None]
+        return np.concatenate([inner.reshape(-1), self.times[-1:]])
+
+    def peak_acceleration(self, per_segment: int = 4) -> float:
+        """max ‖ẍ‖ [m/s²] over :meth:`sample_times` (both sides of every gridpoint)."""
+        t = self.sample_times(per_segment)
+        peaks = [np.linalg.norm(self.plate(t)[2], axis=-1).max()]
+        eps = 1e-9 * self.duration  # just before each gridpoint: the previous segment's s̈
+        peaks.append(np.linalg.norm(self.plate(np.clip(self.times[1:] - eps, 0, None))[2], axis=-1).max())
+        return float(max(peaks))
+
+    def _segment(self, t):
+        n = len(self.sdd)
+        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, n - 1)
+        return i, np.clip(t, 0.0, self.duration) - self.times[i]
+
+
+@dataclass(frozen=True)
+class CycleTiming:
+    """The time-optimal moves of a cycle.
+
+    Attributes:
+        cycle: the :class:`Cycle`; moves: one :class:`TimedMove` per move.
+    """
+
+    cycle: Cycle
+    moves: tuple[TimedMove, ...]
+
+    @property
+    def cycle_time(self) -> float:
+        """Sum of the move times [s] (no dwell)."""
+        return float(sum(m.duration for m in self.moves))
+
+    @property
+    def cycles_per_minute(self) -> float:
+        return 60.0 / self.cycle_time
+
+    @property
+    def peak_acceleration_g(self) -> float:
+        """Largest plate acceleration [G = STANDARD_GRAVITY] of all moves."""
+        return max(m.peak_acceleration() for m in self.moves) / STANDARD_GRAVITY
+
+    def summary(self) -> dict:
+        """The scalar results (JSON-able)."""
+        return {"cycle": self.cycle.name, "cycle_time": self.cycle_time, "cycles_per_minute": self.cycles_per_minute,
+                "move_times": [m.duration for m in self.moves], "peak_acceleration_g": self.peak_acceleration_g,
+                "split": self.moves[0].split, "bounds": self.moves[0].bounds.tolist(),
+                "margin": self.moves[0].margin, "motor_speed": self.moves[0].motor_speed,
+                "grid": len(self.moves[0].gridpoints) - 1, "cap_active": any(m.cap_active for m in self.moves)}
+
+
+def time_optimal(model, path, *, limits=None, failed=(), split: str = "exact", grid: int = 400,
+                 motor_speed: float | None = None, margin: float = 0.0, terms=None) -> TimedMove:
+    """The fastest rest-to-rest parametrisation of ``path`` for ``model`` under its torque bounds.
+
+    Args:
+        model: :class:`r4pin.SimplifiedModel` or :class:`r4pin.ClosedLoopModel` (gravity as built),
+            or any model with ``task_space_terms`` and ``params``.
+        path: a geometric path (:mod:`r4pin.timing.paths`, or anything with ``path(s, order)``).
+        limits: torque bound(s) [N·m] (default Γmax = 127); failed: failed motors (free-swinging:
+            no torque, inertia kept; :func:`r4pin.capability.torque_bounds`).
+        split: "exact" (any torque split: the zonotope) or "2-norm" (τ = Hᵀ·f).
+        grid: N, the number of uniform grid segments in s (plus two tiny ones at each breakpoint of
+            the path: :func:`grid_points`).
+        motor_speed: ω_max [rad/s] for every motor, or None (no speed limit).
+        margin: in [0, 1): parametrise with the bounds scaled by 1 − margin (torque kept for feedback).
+        terms: a :func:`r4pin.timing.coefficients.terms_function` of ``model`` to reuse.
+
+    Raises:
+        InvalidParameterError: bad options; InfeasiblePathError: no parametrisation exists (e.g. the
+            motors cannot hold the plate somewhere on the path) or toppra failed; TimingDependencyError.
+    """
+    params = model_params(model)
+    if split not in SPLITS:
+        raise InvalidParameterError(f"split must be one of {SPLITS}, got {split!r}", "split")
+    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
+        raise InvalidParameterError(f"grid must be a whole number >= 2, got {grid!r}", "grid")
+    if not (isinstance(margin, (int, float)) and math.isfinite(margin) and 0 <= margin < 1):
+        raise InvalidParameterError(f"margin must be a number in [0, 1), got {margin!r}", "margin")
+    if motor_speed is not None and not (isinstance(motor_speed, (int, float)) and math.isfinite(motor_speed)
+                                        and motor_speed > 0):
+        raise InvalidParameterError(f"motor_speed must be a number > 0 [rad/s] or None, got {motor_speed!r}",
+                                    "motor_speed")
+    bounds = torque_bounds(params, limits, failed) * (1.0 - margin)
+    tp = require_toppra()
+    import toppra.algorithm
+
+    terms = terms_function(model) if terms is None else terms
+    s = grid_points(path, int(grid))
+    force = tp.ForceLimitConstraint(model, bounds, split, terms)
+    speed = tp.PathVelocityBound(params, SPEED_CAP, motor_speed)
+    algorithm = toppra.algorithm.TOPPRA([force, speed], path, gridpoints=s, solver_wrapper="seidel")
+    algorithm.compute_parameterization(0.0, 0.0)
+    data = algorithm.problem_data
+    if data.return_code != toppra.algorithm.ParameterizationReturnCode.Ok or data.sd_vec is None:
+        raise InfeasiblePathError(_why(force, bounds, split, data.return_code))
+    sd = np.asarray(data.sd_vec, dtype=float)
+    ds = np.diff(s)
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2 * ds)
+    dt = 2 * ds / (sd[:-1] + sd[1:])
+    times = np.concatenate([[0.0], np.cumsum(dt)])
+    integral = np.concatenate([[0.0], np.cumsum(s[:-1] * dt + 0.5 * sd[:-1] * dt**2 + sdd * dt**3 / 6)])
+    cap_active = bool(np.any(sd[1:-1] ** 2 >= 0.999 * SPEED_CAP))
+    return TimedMove(path, s, sd, sdd, times, float(times[-1]), bounds, split, float(margin),
+                     None if motor_speed is None else float(motor_speed), cap_active, integral)
+
+
+def grid_points(path, n: int) -> np.ndarray:
+    """n + 1 uniform points of [0, 1], plus two points 10⁻³/n either side of each of the path's
+    ``breakpoints`` (where x'' jumps), so that the constraint holds on both sides of the jump."""
+    s = np.linspace(0.0, 1.0, n + 1)
+    eps = 1e-3 / n
+    extra = [b + d for b in getattr(path, "breakpoints", ()) for d in (-eps, eps)]
+    s = np.union1d(s, np.clip(extra, 0.0, 1.0))
+    keep = np.concatenate([[True], np.diff(s) > 0.5 * eps])
+    return s[keep]
+
+
+def optimal_cycle(model, cycle: Cycle, **options) -> CycleTiming:
+    """:func:`time_optimal` for every move of ``cycle`` (same options)."""
+    if not isinstance(cycle, Cycle):
+        raise InvalidParameterError(f"cycle must be a Cycle, got {type(cycle).__name__}", "cycle")
+    options.setdefault("terms", terms_function(model))
+    return CycleTiming(cycle, tuple(time_optimal(model, path, **options) for path in cycle.moves))
+
+
+def _why(force, bounds, split, code) -> str:
+    """Why a parametrisation failed: a point where even holding the plate is out of reach, or toppra's code."""
+    co = force.coefficients
+    if co is not None:
+        from .coefficients import force_set
+
+        normals, offsets = force_set(co.jm, bounds, split)
+        excess = np.einsum("nkj,nj->nk", normals, co.c) - offsets
+        worst = int(np.argmax(excess.max(axis=1)))
+        if excess[worst].max() > 0:
+            where = co.x[worst].round(4).tolist()
+            return (f"the motors cannot hold the plate at s = {co.s[worst]:.4g} (x = {where} m) "
+                    f"with bounds {bounds.round(3).tolist()} N·m ({split} split): no parametrisation exists")
+    return f"TOPP-RA found no parametrisation ({code}); try another grid size or looser limits"
