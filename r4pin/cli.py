@@ -408,6 +408,82 @@ def _cmd_capability(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_cycle(args: argparse.Namespace) -> int:
+    """The time-optimal cycle (issue 16): r4pin.timing."""
+    import json
+    import math
+
+    from .errors import InvalidParameterError
+
+    if args.limit is not None and not (math.isfinite(args.limit) and args.limit > 0):
+        raise InvalidParameterError(f"--limit must be a number > 0 [N·m], got {args.limit}")
+    if args.path == "waypoints" and not args.points:
+        raise InvalidParameterError("--path waypoints needs --points X,Y,Z X,Y,Z ... [m]")
+    if args.path != "waypoints" and args.points:
+        raise InvalidParameterError("--points goes with --path waypoints")
+    points = None
+    if args.points:
+        try:
+            points = [[float(v) for v in p.split(",")] for p in args.points]
+        except ValueError as exc:
+            raise InvalidParameterError(f"--points must be X,Y,Z triples [m], got {args.points}") from exc
+        if any(len(p) != 3 for p in points):
+            raise InvalidParameterError(f"--points must be X,Y,Z triples [m], got {args.points}")
+    from .params import R4Params
+    from .timing import adept_cycle, optimal_cycle, paper_cycle, waypoint_cycle
+    from .timing.verification import check_move
+
+    params = R4Params.load(args.params) if args.params else R4Params()
+    if args.model == "simplified":
+        from .simplified import SimplifiedModel
+
+        model = SimplifiedModel(params)
+    else:
+        from .closed_loop import ClosedLoopModel
+
+        model = ClosedLoopModel(params)
+    cycle = {"paper": paper_cycle, "adept": lambda: adept_cycle(blend=args.blend),
+             "waypoints": lambda: waypoint_cycle(points)}[args.path]()
+    timing = optimal_cycle(model, cycle, limits=args.limit, failed=() if args.failed is None else (args.failed,),
+                           split=args.split, grid=args.grid, motor_speed=args.motor_speed, margin=args.margin)
+    out = timing.summary()
+    out["max_usage"] = max(check_move(model, m).max_usage for m in timing.moves)
+    print(f"time-optimal {cycle.name} cycle ({cycle.description}), {model!r}")
+    print(f"split {args.split}, bounds {out['bounds']} N·m, grid {args.grid}, motor speed limit "
+          f"{'none' if args.motor_speed is None else f'{args.motor_speed:g} rad/s'}\n")
+    print(f"  cycle time        {1e3 * out['cycle_time']:.2f} ms  ({out['cycles_per_minute']:.0f} cycles/min)")
+    print(f"  move times        {', '.join(f'{1e3 * t:.2f}' for t in out['move_times'])} ms")
+    print(f"  peak acceleration {out['peak_acceleration_g']:.1f} G")
+    print(f"  max torque usage  {out['max_usage']:.4f} (inverse dynamics at 8 instants a grid segment)")
+    if args.out:
+        from .params import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(out, indent=1, sort_keys=True) + "\n")
+        print(f"\nwrote {args.out}")
+    return 0
+
+
+def _add_cycle(sub) -> None:
+    p = sub.add_parser("cycle", help="the fastest cycle along a path under the torque limits (TOPP-RA)",
+                       description="Time-optimal rest-to-rest moves along the paper's square cycle, the standard "
+                                   "25/305/25 mm cycle or your waypoints, with four motors (exact force set), one "
+                                   "failed, or the 2-norm split of today's controllers.",
+                       epilog="example: r4pin cycle --path adept --failed 0")
+    p.add_argument("--path", choices=("paper", "adept", "waypoints"), default="adept", help="the cycle (adept)")
+    p.add_argument("--points", nargs="+", metavar="X,Y,Z", help="waypoints [m] for --path waypoints")
+    p.add_argument("--blend", type=_non_negative_float, default=0.0125, help="adept corner radius [m] (0.0125)")
+    p.add_argument("--model", choices=("simplified", "closed-loop"), default="closed-loop", help="dynamics")
+    p.add_argument("--split", choices=("exact", "2-norm"), default="exact", help="torque split assumed (exact)")
+    p.add_argument("--failed", type=int, choices=range(4), help="a failed (free-swinging) motor")
+    p.add_argument("--limit", type=float, help="torque bound of every motor [N·m] (default: 127)")
+    p.add_argument("--motor-speed", type=_positive_float, help="motor speed limit [rad/s] (default: none)")
+    p.add_argument("--margin", type=float, default=0.0, help="share of the limits kept for feedback, in [0, 1)")
+    p.add_argument("--grid", type=_positive_int, default=400, help="grid segments a move (400)")
+    p.add_argument("--params", help="TOML parameter file (default: the paper's robot)")
+    p.add_argument("--out", help="write the numbers as JSON")
+    p.set_defaults(func=_cmd_cycle)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="r4pin", description="Model, simulate and control the R4 parallel robot.")
     parser.add_argument("--version", action="store_true", help="print the r4pin version and exit")
@@ -513,6 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     _add_identify(sub)
+    _add_cycle(sub)
     return parser
 
 
