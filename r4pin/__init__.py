@@ -57,6 +57,9 @@ _LAZY = {
     "Strategy": "distribution",
     "distribute": "distribution",
     "internal_load": "internal_loads",
+    # time-optimal cycles (issue 16)
+    "time_optimal": "timing",
+    "optimal_cycle": "timing",
 }
 
 
@@ -140,4 +143,7 @@ __all__ = [
     "Strategy",
     "distribute",
     "internal_load",
+    # time-optimal cycles
+    "time_optimal",
+    "optimal_cycle",
 ]
