@@ -54,7 +54,7 @@ def render_timing(t: dict, number: int = 6) -> list[str]:
         f"{1 - t['at_limit_tolerance']:.2f} (bang-bang: some motor at its limit).")
     add("")
     add("| model | cycle | case | cycle time [ms] | cycles/min | peak ‖ẍ‖ [G] | max usage | at limit | "
-        "peak |q̇| [rad/s] |")
+        "peak q̇ [rad/s] |")
     add("|---|---|---|---|---|---|---|---|---|")
     for model, per in t["cycles"].items():
         for cname, data in per.items():
@@ -75,7 +75,7 @@ def render_timing(t: dict, number: int = 6) -> list[str]:
     add("All times of the paper's cycle (0.07 s quintic moves) × k, k the smallest factor with no torque above 127 N·m "
         "along the reference by inverse dynamics (closed form: τ is linear in 1/k²; checked on the scaled reference).")
     add("")
-    add("| model | case | k | move [ms] | cycle [ms] | cycles/min | peak |τ| [N·m] | time-optimal cycle [ms] |")
+    add("| model | case | k | move [ms] | cycle [ms] | cycles/min | peak τ [N·m] | time-optimal cycle [ms] |")
     add("|---|---|---|---|---|---|---|---|")
     for model, rows in t["quintic"].items():
         cases = t["cycles"][model]["paper"]
@@ -115,7 +115,7 @@ def render_timing(t: dict, number: int = 6) -> list[str]:
         "saturates at ±127 N·m. Errors over the cycle and 50 ms after it.")
     add("")
     add("| cycle | margin | cycle time [ms] | controller | max ‖e‖ [mm] | RMSE ‖e‖ [mm] | max stop error [mm] | "
-        "peak |τ| [N·m] | saturated samples |")
+        "peak τ [N·m] | saturated samples |")
     add("|---|---|---|---|---|---|---|---|---|")
     for cname, data in tr["cycles"].items():
         for r in data["rows"]:

@@ -85,7 +85,7 @@ def _cycles_part(models: dict, cfg: dict, progress: bool) -> tuple[dict, dict]:
                 rows[label], timing = _case(model, cycle, options, cfg["grid"], cfg["per_segment"], terms)
                 kept[(mname, cname, label)] = timing
                 bar.update()
-            rows[f"4 motors, |q̇| ≤ {MOTOR_SPEED:g} rad/s"], _ = _case(
+            rows[f"4 motors, motor speed ≤ {MOTOR_SPEED:g} rad/s"], _ = _case(
                 model, cycle, {"motor_speed": MOTOR_SPEED}, cfg["grid"], cfg["per_segment"], terms)
             bar.update()
             singles = [label for label, options in CASES if "failed" in options]
