@@ -65,6 +65,9 @@ _LAZY = {
     # loading the shipped description folders as pinocchio.RobotWrapper (example-robot-data style)
     "load": "loaders",
     "load_parallelogram": "loaders",
+    # time-optimal cycles (issue 16)
+    "time_optimal": "timing",
+    "optimal_cycle": "timing",
 }
 
 
@@ -152,4 +155,7 @@ __all__ = [
     # the shipped descriptions, loaded like any Pinocchio robot
     "load",
     "load_parallelogram",
+    # time-optimal cycles
+    "time_optimal",
+    "optimal_cycle",
 ]

@@ -43,6 +43,10 @@ def render(s: dict, timing: dict) -> str:
         from .capability_markdown import capability_headline
 
         add(f"- {capability_headline(s['capability'])}")
+    if "timing" in s:  # section 6 (issue 16)
+        from .timing_markdown import timing_headline
+
+        add(f"- {timing_headline(s['timing'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -244,7 +248,11 @@ def render(s: dict, timing: dict) -> str:
         L += render_failure(s["failure"], number="5.6")
     if "identification" in s:  # section 6
         L.extend(_identification(s))
-    if "studies" in s:  # section 7
+    if "timing" in s:  # section 7
+        from .timing_markdown import render_timing
+
+        L += render_timing(s["timing"], number=7)
+    if "studies" in s:  # section 8
         from .study_section import render as render_studies
 
         L += render_studies(s)

@@ -10,6 +10,8 @@ Three parts:
    noise, a one-sample delay and leg geometric errors.
 4. Identification (validation/identification_study.py): the robot's
    parameters recovered from simulated encoder and torque records.
+6. The fastest cycle (validation/timing_study.py): time-optimal cycles under
+   the torque limits, four motors and three, and their tracking.
 
 4. The MuJoCo cross-check (:mod:`r4pin.validation.mujoco_crosscheck`), when
    MuJoCo is installed (the ``mujoco`` extra); the report says so otherwise.
@@ -269,7 +271,7 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
 
     The simulation runs are saved (``.npz`` with their configuration) under
     ``runs_dir``, or ``out/runs`` with ``keep_runs``; by default not at all.
-    ``studies``: the size of section 7 (validation/study_section.SIZES: "quick", "report", "full"; "off":
+    ``studies``: the size of section 8 (validation/study_section.SIZES: "quick", "report", "full"; "off":
     none; default "quick" with ``quick``, else "report").
     """
     out = Path(out)
@@ -319,8 +321,15 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
     t_ident = time.perf_counter()
     ident = identification_part(out, quick, progress)  # section 5 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
+    # --- section 7: the fastest cycle, time-optimal under the torque limits (issue 16)
+    from .timing_study import timing_part
 
-    # section 7: the shipped studies (r4pin.study on Dask), validation/study_section.py
+    t_cycle = time.perf_counter()
+    cycle_timing = timing_part(out, quick, progress)
+    t_cycle = time.perf_counter() - t_cycle
+    # ---
+
+    # section 8: the shipped studies (r4pin.study on Dask), validation/study_section.py
     from .study_section import studies_part
 
     t_studies = time.perf_counter()
@@ -342,18 +351,19 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
         "robustness": robustness,
         "robustness_conditions": [name for name, _ in ROBUSTNESS],
         "figures": {**fid["figures"], **figs, **capability["figures"],
-                    "identification_cross_validation": ident["figure"]},
+                    "identification_cross_validation": ident["figure"], **cycle_timing["figures"]},
         "capability": capability,
         "failure": failure,
         "identification": ident,
         "mujoco": {k: v for k, v in mj.items() if k != "version"},
         "studies": study_summary,
+        "timing": cycle_timing,  # section 7
     }
     if mj.get("version"):
         summary["versions"]["mujoco"] = mj["version"]
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
-              "mujoco_s": t_mj, "studies_s": t_studies, "total_s": time.perf_counter() - started,
+              "mujoco_s": t_mj, "studies_s": t_studies, "timing_s": t_cycle, "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 

@@ -81,9 +81,9 @@ def _stats_row(label, st):
 
 
 def render(s: dict) -> list[str]:
-    """Markdown lines of section 7 from summary.json's ``studies``."""
+    """Markdown lines of section 8 from summary.json's ``studies``."""
     studies = s.get("studies")
-    L = ["## 7. Studies: the conclusions over many runs", ""]
+    L = ["## 8. Studies: the conclusions over many runs", ""]
     if not studies:
         return []
     if "skipped" in studies:
