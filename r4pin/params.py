@@ -10,13 +10,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import tomli_w
 
+from .atomic import atomic_write_bytes, atomic_write_text  # noqa: F401  (re-exported: their home was here)
 from .errors import InvalidParameterError, ModelFileError, R4Error
 
 __all__ = ["R4Params", "PAPER_ITOT", "PAPER_MTOT", "N_LEGS"]
@@ -191,40 +191,6 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
         raise ModelFileError(f"{path}: no such {what}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a reader never sees a half file."""
-    atomic_write_bytes(path, text.encode())
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder.
-
-    The file gets the mode an ordinary ``open(path, "w")`` would give it: the
-    existing file's permission bits when it replaces one, else 0o666 less the
-    process umask (mkstemp alone would leave it 0o600).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        mode = path.stat().st_mode & 0o7777
-    except FileNotFoundError:
-        umask = os.umask(0)  # the only portable way to read the umask is to set it
-        os.umask(umask)
-        mode = 0o666 & ~umask
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, mode)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _float_tuple(value, n: int) -> tuple[float, ...]:
