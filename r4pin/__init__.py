@@ -22,6 +22,7 @@ from .errors import (
     InvalidParameterError,
     ModelFileError,
     R4Error,
+    ResourceLimitError,
     SimulationDivergedError,
     SingularityError,
     UnreachableError,
@@ -94,6 +95,7 @@ __all__ = [
     "UnreachableError",
     "SingularityError",
     "SimulationDivergedError",
+    "ResourceLimitError",
     # parameters
     "R4Params",
     "N_LEGS",

@@ -15,6 +15,7 @@ __all__ = [
     "UnreachableError",
     "SingularityError",
     "SimulationDivergedError",
+    "ResourceLimitError",
 ]
 
 
@@ -75,11 +76,28 @@ class SimulationDivergedError(R4Error):
     non-finite torque.
 
     ``result`` is the partial :class:`r4pin.SimulationResult` up to (not
-    including) sample ``sample`` at time ``time`` [s], where the run stopped.
+    including) sample ``sample`` at time ``time`` [s], where the run stopped;
+    for a run streamed to a file (``simulate(..., out=PATH)``) it is None and
+    ``path`` is the file that holds the partial result.
     """
 
-    def __init__(self, message: str, result, sample: int, time: float):
+    def __init__(self, message: str, result, sample: int, time: float, path=None):
         super().__init__(message)
         self.result = result
         self.sample = sample
         self.time = time
+        self.path = path
+
+
+class ResourceLimitError(R4Error):
+    """A piece of work would need more memory or disk than the machine has; checked before it starts.
+
+    ``resource`` is "memory" or "disk"; ``needed`` and ``available`` are in
+    bytes. The message says what would fit instead.
+    """
+
+    def __init__(self, message: str, resource: str, needed: int, available: int):
+        super().__init__(message)
+        self.resource = resource
+        self.needed = needed
+        self.available = available

@@ -9,7 +9,6 @@ metadata as JSON inside it), written atomically.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import os
@@ -19,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_writer
 from .errors import InvalidParameterError, ModelFileError, R4Error
-from .params import N_LEGS, R4Params, atomic_write_bytes
+from .params import R4Params
+from .result_stream import COLUMNS, FORMAT, array_blocks, write_npz
 
 __all__ = ["ActuatorFailure", "SimulationOptions", "SimulationMetadata", "SimulationResult", "FAILURE_MODES"]
 
@@ -28,8 +29,8 @@ __all__ = ["ActuatorFailure", "SimulationOptions", "SimulationMetadata", "Simula
 #: the torque it gave when it failed.
 FAILURE_MODES = ("free", "stuck")
 
-_FORMAT = "r4pin.SimulationResult/1"
-_ARRAYS = {"t": None, "x_desired": 3, "x": 3, "xdot": 3, "q_measured": N_LEGS, "tau": N_LEGS}
+_FORMAT = FORMAT  # the file's format and columns: r4pin.result_stream, which writes it
+_ARRAYS = COLUMNS
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,9 @@ class SimulationOptions:
         seed: seed of the noise generator (numpy ``default_rng``); drawn and
             recorded by the simulator when noise is on and none is given.
         failure: an :class:`ActuatorFailure` of the plant's motors, or None.
+        record_every: the record keeps every this many-th sample (k = 0, N, 2N, ...;
+            the controller and the plant still run every sample). 1 (every sample)
+            is left out of :meth:`to_dict`, so such files read as before.
     """
 
     duration: float
@@ -84,6 +88,7 @@ class SimulationOptions:
     delay: bool = False
     seed: int | None = None
     failure: ActuatorFailure | None = None
+    record_every: int = 1
 
     def __post_init__(self) -> None:
         def bad(name, message):
@@ -110,9 +115,15 @@ class SimulationOptions:
             object.__setattr__(self, "failure", ActuatorFailure(**self.failure))
         if self.failure is not None and not isinstance(self.failure, ActuatorFailure):
             bad("failure", "must be an ActuatorFailure or None")
+        if not _is_int(self.record_every) or self.record_every < 1:
+            bad("record_every", "must be a whole number >= 1")
+        object.__setattr__(self, "record_every", int(self.record_every))
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        if out["record_every"] == 1:  # the format of files without decimation is unchanged
+            del out["record_every"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -161,7 +172,8 @@ class SimulationMetadata:
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """A sampled closed-loop run; row k is the sample instant t_k = k·Ts.
+    """A sampled closed-loop run; row i is the sample instant t_k = k·Ts, k = i·record_every
+    (``metadata.options.record_every``; 1 unless the run was recorded decimated).
 
     Attributes:
         t: (N,) sample instants [s].
@@ -229,16 +241,23 @@ class SimulationResult:
     __hash__ = None
 
     # ------------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the result to ``path`` (``.npz``, metadata as JSON inside), atomically:
-        an interrupted save leaves the previous file, or none, never a half one."""
+    def save(self, path: str | os.PathLike, progress=None) -> Path:
+        """Write the result to ``path`` (``.npz``, metadata as JSON inside; r4pin.result_stream), atomically:
+        an interrupted save leaves the previous file, or none, never a half one (a killed one leaves a
+        temporary that the next write into that folder removes).
+
+        Written straight into the file, block by block (no copy of the arrays in memory).
+        ``progress``: called with the bytes of each block written; if it has a ``stage(name, total)``
+        method, that is called first with ("save", total bytes).
+        """
         path = Path(path)
-        buf = io.BytesIO()
-        arrays = {n: getattr(self, n) for n in _ARRAYS}
         meta = json.dumps(self.metadata.to_dict(), ensure_ascii=False)
-        np.savez_compressed(buf, format=np.array(_FORMAT), metadata=np.array(meta),
-                            saturation_count=np.array(self.saturation_count, dtype=np.int64), **arrays)
-        atomic_write_bytes(path, buf.getvalue())
+        columns = {n: (len(self), array_blocks(getattr(self, n))) for n in _ARRAYS}
+        stage = getattr(progress, "stage", None)
+        if callable(stage):
+            stage("save", sum(getattr(self, n).nbytes for n in _ARRAYS))
+        with atomic_writer(path) as fh:
+            write_npz(fh, meta, self.saturation_count, columns, progress)
         return path
 
     @classmethod

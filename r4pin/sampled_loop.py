@@ -69,10 +69,10 @@ def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
 
 
 @njit(cache=True)
-def apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
-    """Saturate Γ_k (4,) at ±limit motor by motor, record sample k, and set the torque the motors give over
-    the next interval (carry[APPLIED]: Γ_k, Γ_{k−1} with the delay, a failed motor's own); False if Γ_k is not
-    finite (nothing is then recorded)."""
+def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
+    """Saturate Γ_k (4,) at ±limit motor by motor, record sample k in row ``row`` of the out_* arrays, and set
+    the torque the motors give over the next interval (carry[APPLIED]: Γ_k, Γ_{k−1} with the delay, a failed
+    motor's own); False if Γ_k is not finite (nothing is then recorded)."""
     for i in range(4):
         if not math.isfinite(tau[i]):
             return False
@@ -84,16 +84,16 @@ def apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
         elif u < -limit:
             u = -limit
             carry[SATURATED] += 1.0
-        out_tau[k, i] = u
+        out_tau[row, i] = u
     for j in range(3):
-        out_x[k, j] = carry[X + j]
-        out_v[k, j] = carry[V + j]
+        out_x[row, j] = carry[X + j]
+        out_v[row, j] = carry[V + j]
     motor = int(carry[FAILED_MOTOR])
     if motor >= 0 and k == int(carry[FAILED_FROM]):
         carry[STUCK] = carry[APPLIED + motor]  # what it gave when it failed
     for i in range(4):
-        carry[APPLIED + i] = carry[HELD + i] if delay else out_tau[k, i]
-        carry[HELD + i] = out_tau[k, i]
+        carry[APPLIED + i] = carry[HELD + i] if delay else out_tau[row, i]
+        carry[HELD + i] = out_tau[row, i]
     if motor >= 0 and k >= int(carry[FAILED_FROM]):
         carry[APPLIED + motor] = 0.0 if carry[FAILED_MODE] == FREE else carry[STUCK]
     return True
@@ -136,30 +136,33 @@ def plant_step(pk, carry, h, substeps, work, rk):
 
 @njit(cache=True)
 def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substeps, start, stop, last,
-        carry, out_x, out_v, out_tau, out_q, fail):
+        base, carry, out_x, out_v, out_tau, out_q, fail):
     """Samples start … stop − 1 of a run whose last sample is ``last``, all four steps compiled.
 
     ``ck``, ``pk``: the controller's and the plant's kernels (r4pin.control.base.ControllerKernel,
-    r4pin.plant.PlantKernel); the sample instants ``times`` (N,) [s] and the references (N, 3);
-    ``noise`` (N, 4) or (0, 4); ``step`` the encoder count [rad] (0: ideal); ``carry`` the state
-    between samples (layout above); out_* (N, ·) the record. Returns the next sample to run; if it
-    is below ``stop`` and ``fail[0]`` is set, the run stopped there (fail = [stage, status, leg, side, x0, x1, x2]).
+    r4pin.plant.PlantKernel). Every per-sample array holds the samples from ``base`` on (row k − base
+    is sample k: the whole run with base 0, or one chunk of it): the sample instants ``times`` [s],
+    the references (·, 3), ``noise`` (·, 4) or (0, 4), and the record out_* (·, 3 or 4). ``step``:
+    the encoder count [rad] (0: ideal); ``carry``: the state between samples (layout above). Returns
+    the next sample to run; if it is below ``stop`` and ``fail[0]`` is set, the run stopped there
+    (fail = [stage, status, leg, side, x0, x1, x2]).
     """
     work = np.empty((4, legs.OUT_COLUMNS))
     rk = np.empty(30)
     for k in range(start, stop):
-        status, i = read_encoders(pk.table, carry[0], carry[1], carry[2], noise, step, out_q, k, work)
+        r = k - base
+        status, i = read_encoders(pk.table, carry[0], carry[1], carry[2], noise, step, out_q, r, work)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, times[k], out_q[k], ref_pos[k], ref_vel[k], ref_acc[k])
+        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r])
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k
-        if not apply(k, tau, limit, delay, carry, out_x, out_v, out_tau):
+        if not apply(k, r, tau, limit, delay, carry, out_x, out_v, out_tau):
             fail[0] = TORQUE_NONFINITE
             for j in range(4):
-                out_tau[k, j] = tau[j]
+                out_tau[r, j] = tau[j]
             return k
         if k == last:
             return k + 1

@@ -14,18 +14,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import secrets
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from . import legs
+from . import legs, resources
 from . import sampled_loop as sl
+from .control.base import Controller
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
 from .kinematics import _parallel_measures
 from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, R4Params
+from .paths import check_output_path
 from .plant import stepper_for
+from .recording import CHUNK, MemoryRecord, Stages, StreamRecord, fitting_options, run_cost
 from .results import ActuatorFailure, SimulationMetadata, SimulationOptions, SimulationResult
 from .trajectories import TrajectorySample
 
@@ -46,14 +51,18 @@ def simulate(
     delay: bool = False,
     seed: int | None = None,
     failure: ActuatorFailure | None = None,
+    record_every: int = 1,
+    out: str | os.PathLike | None = None,
+    check_memory: bool = True,
     progress: Callable[[int], None] | None = None,
-) -> SimulationResult:
+) -> SimulationResult | Path:
     """Run ``controller`` on ``plant`` along ``trajectory``, sampled at the controller's Ts.
 
     The plate starts at rest on the trajectory's first point. Before the run
-    the reference is checked at every sample instant (vectorised): reachable
-    for the plant and for the controller's robot, and not singular for the
-    latter.
+    the reference is checked at every sample instant (vectorised, chunk by
+    chunk): reachable for the plant and for the controller's robot, and not
+    singular for the latter; and the memory (and, streaming, the disk) the run
+    needs is compared with what the machine has.
 
     Args:
         trajectory: a :class:`r4pin.Trajectory` (``sample(t)`` and ``duration``).
@@ -61,7 +70,9 @@ def simulate(
             ``sample_time``, ``reset()`` and ``__call__(t, q_m, reference)``).
             Its optional ``prepare(times, reference)`` hook is called once,
             after ``reset()``, with all sample instants and the whole
-            reference ((N,) and (N, 3) arrays; see ``Controller.prepare``).
+            reference ((N,) and (N, 3) arrays; see ``Controller.prepare``;
+            a controller that overrides it makes the run keep the whole
+            reference in memory, 80 B a sample).
             The readings q_m,k it is given are a row of the run's record of
             readings: read them, do not modify them in place.
         plant: a :class:`r4pin.plant.Plant`: ``params`` and
@@ -80,21 +91,42 @@ def simulate(
         failure: an :class:`r4pin.ActuatorFailure`: a plant motor that stops
             giving torque (or sticks) from a given time on. The record's
             ``tau`` stays what the controller commanded (saturated).
+        record_every: keep every this many-th sample in the record (k = 0, N,
+            2N, ... ≤ the last; the last sample only if it falls on one). The
+            controller and the plant still run every sample; what the record
+            and so :func:`r4pin.metrics` see is the kept samples: errors and
+            torques between them are not seen (peaks may be missed), the
+            saturation count still covers every sample.
+        out: a ``.npz`` path: stream the record to disk as the run goes
+            (constant memory, about 30 MB whatever the length; on disk the raw
+            record, 144 B a kept sample, then the result file beside it) and
+            return the path of the result file (a normal result file:
+            ``SimulationResult.load(path)``). None: keep it in memory (144 B a
+            kept sample, held twice for a moment at the end).
+        check_memory: refuse, before anything runs, a run that needs more
+            memory (or, streaming, disk) than is available.
         progress: called with the number of samples done since its last call.
+            If it also has a method ``stage(name, total)``, it is first told
+            each stage: "check" (``total`` samples of the reference checked),
+            "run" (samples simulated), "save" (bytes written, with ``out``),
+            and called with increments of that stage.
 
     Returns:
-        The :class:`SimulationResult` (N = duration/Ts + 1 samples).
+        The :class:`SimulationResult` (N = duration/Ts + 1 samples, or
+        N // record_every + 1 rows), or with ``out`` the path of its file.
 
     Raises:
         UnreachableError, SingularityError: the reference leaves the workspace
             (names the sample, its time and the leg) — before the run starts.
+        ResourceLimitError: not enough memory or disk for the run, and what
+            would fit (a shorter run, ``record_every``, ``out``) — before it starts.
         SimulationDivergedError: the run stopped early (non-finite state or
             torque, plate out of the workspace or singular); it carries the
-            partial result.
+            partial result (with ``out``: written there, ``path``).
         InvalidParameterError, InvalidInputError: bad options or arguments.
 
-    Raises before the run if the reference is out of reach; a controller's
-    own exceptions other than the workspace/singularity errors propagate.
+    A controller's own exceptions other than the workspace/singularity errors
+    propagate (and with ``out``, nothing is written).
     """
     if not (callable(controller) and hasattr(controller, "sample_time")
             and callable(getattr(controller, "reset", None))):
@@ -111,92 +143,165 @@ def simulate(
     ts = controller.sample_time
     options = SimulationOptions(
         duration=float(trajectory.duration) if duration is None else duration, sample_time=ts, substeps=substeps,
-        quantization=quantization, noise_std=noise, delay=delay, seed=seed, failure=failure)
+        quantization=quantization, noise_std=noise, delay=delay, seed=seed, failure=failure,
+        record_every=record_every)
+    if out is not None:
+        out = check_output_path(out, "out")
     n = int(round(options.duration / ts))
-    times = np.arange(n + 1) * ts
-    ref = trajectory.sample(times)
-    ref_pos, ref_vel, ref_acc = (np.ascontiguousarray(a, dtype=float) for a in ref)
+    stages = Stages(progress)
+    prepare = getattr(controller, "prepare", None)
+    if not callable(prepare) or getattr(type(controller), "prepare", None) is Controller.prepare:
+        prepare = None  # the built-in hook does nothing: the reference is computed chunk by chunk
+    if check_memory:
+        _check_resources(n + 1, ts, options.record_every, out, whole_reference=prepare is not None)
+    reference = _Reference(trajectory, ts, n, whole=prepare is not None)
     controller_params = getattr(controller, "params", None)
     controller_params = controller_params if isinstance(controller_params, R4Params) else None
-    if controller_params is not None and controller_params == plant.params:  # one robot: check it once
-        check_trajectory(ref_pos, times, plant.params, "for the plant and the controller's robot (the same)")
-    else:
-        check_trajectory(ref_pos, times, plant.params, "for the plant", jacobian=False)
-        if controller_params is not None:
-            check_trajectory(ref_pos, times, controller_params, "for the controller's robot")
+    stages.stage("check", n + 1)
+    for a, b in reference.chunks():
+        times, ref_pos = reference.get(a, b)[:2]
+        if controller_params is not None and controller_params == plant.params:  # one robot: check it once
+            check_trajectory(ref_pos, times, plant.params, "for the plant and the controller's robot (the same)",
+                             first_sample=a)
+        else:
+            check_trajectory(ref_pos, times, plant.params, "for the plant", jacobian=False, first_sample=a)
+            if controller_params is not None:
+                check_trajectory(ref_pos, times, controller_params, "for the controller's robot", first_sample=a)
+        stages(b - a)
     metadata = SimulationMetadata(
         trajectory=_describe(trajectory), controller=_describe(controller),
         gains=dict(controller.gains()) if callable(getattr(controller, "gains", None)) else {},
         plant=_describe(plant), plant_params=plant.params, controller_params=controller_params, options=options)
 
-    noise_rows = np.empty((0, N_LEGS))
-    if options.noise_std > 0:
-        noise_rows = np.random.default_rng(options.seed).normal(0.0, options.noise_std, (n + 1, N_LEGS))
-    run = _Run(n, ref_pos, noise_rows, options, float(plant.params.torque_limit), Legs(plant.params))
-    run.carry[sl.X:sl.X + 3] = ref_pos[0]  # the plate starts at rest on the reference
+    record = MemoryRecord((n // options.record_every) + 1) if out is None else StreamRecord(out)
+    run = _Run(n, reference, options, float(plant.params.torque_limit), Legs(plant.params), record, stages)
+    run.carry[sl.X:sl.X + 3] = reference.get(0, 1)[1][0]  # the plate starts at rest on the reference
     if options.failure is not None:
         f = options.failure
         run.carry[[sl.FAILED_MOTOR, sl.FAILED_FROM, sl.FAILED_MODE]] = (
             f.motor, f.first_sample(ts), sl.FREE if f.mode == "free" else sl.STUCK_MODE)
     controller.reset()
-    prepare = getattr(controller, "prepare", None)
-    if callable(prepare):  # the optional hook: reference-side precomputation, vectorised
-        prepare(times, TrajectorySample(ref_pos, ref_vel, ref_acc))
+    if prepare is not None:  # the optional hook: reference-side precomputation, vectorised
+        prepare(reference.times, TrajectorySample(*reference.whole))
     h = ts / options.substeps
     make_ck, make_pk = getattr(controller, "kernel", None), getattr(plant, "kernel", None)
     ck = make_ck() if callable(make_ck) else None
     pk = make_pk() if ck is not None and callable(make_pk) else None
+    stages.stage("run", n + 1)
     try:
         if pk is not None:  # the whole run compiled (r4pin.sampled_loop.run), in chunks for progress
-            run.compiled(ck, pk, times, ref_pos, ref_vel, ref_acc, h, progress, controller)
+            run.compiled(ck, pk, h, controller)
         else:
-            run.python(controller, stepper_for(plant, h, options.substeps), times, ref_pos, ref_vel, ref_acc,
-                       progress)
+            run.python(controller, stepper_for(plant, h, options.substeps))
     except (_Stop, UnreachableError, SingularityError) as exc:
         m = run.done
-        partial = run.result(times, ref_pos, metadata, m, status=f"diverged at sample {m} (t = {m * ts:.6g} s): {exc}")
+        status = f"diverged at sample {m} (t = {m * ts:.6g} s): {exc}"
+        partial = run.finish(dataclasses.replace(metadata, status=status))
+        in_memory = isinstance(partial, SimulationResult)
         raise SimulationDivergedError(
-            f"simulation diverged at sample {m} (t = {m * ts:.6g} s): {exc}", partial, m, m * ts) from exc
-    return run.result(times, ref_pos, metadata, n + 1)
+            f"simulation diverged at sample {m} (t = {m * ts:.6g} s): {exc}", partial if in_memory else None, m,
+            m * ts, path=None if in_memory else partial) from exc
+    except BaseException:
+        record.discard()
+        raise
+    return run.finish(metadata)
+
+
+def _check_resources(samples: int, ts: float, every: int, out: Path | None, whole_reference: bool) -> None:
+    cost = run_cost(samples, every, out is not None, whole_reference)
+    what = f"a run of {samples} samples ({(samples - 1) * ts:.6g} s" + (
+        f", every {every}-th recorded)" if every > 1 else ")")
+    available = resources.available_memory()
+    resources.require(cost.memory, available, "memory", what,
+                      fitting_options(samples, ts, every, out is not None, whole_reference, available or 0))
+    if out is not None:
+        resources.require(cost.disk, resources.available_disk(out), "disk", f"{what} streamed to {out}",
+                          ["a shorter run (duration=)", "a larger record_every", "another folder (out=)"])
+
+
+class _Reference:
+    """The reference at the sample instants, chunk by chunk (computed again for each use), or kept whole."""
+
+    def __init__(self, trajectory, ts: float, n: int, whole: bool):
+        self.trajectory, self.ts, self.n = trajectory, ts, n
+        self.times = self.whole = None
+        if whole:
+            self.times = np.arange(n + 1) * ts
+            self.whole = tuple(np.ascontiguousarray(a, dtype=float) for a in trajectory.sample(self.times))
+
+    def chunks(self):
+        for a in range(0, self.n + 1, CHUNK):
+            yield a, min(a + CHUNK, self.n + 1)
+
+    def get(self, a: int, b: int):
+        """(times (m,), positions, velocities, accelerations (m, 3)) of samples a … b − 1."""
+        if self.whole is not None:
+            return (self.times[a:b], *(r[a:b] for r in self.whole))
+        times = np.arange(a, b) * self.ts
+        return (times, *(np.ascontiguousarray(r, dtype=float) for r in self.trajectory.sample(times)))
 
 
 class _Run:
-    """The arrays of one run and its two loops: the same four steps per sample (r4pin.sampled_loop),
-    compiled as one call or in Python around a controller's compute and a plant's stepper."""
+    """The buffers of one run and its two loops: the same four steps per sample (r4pin.sampled_loop),
+    compiled or in Python around a controller's compute and a plant's stepper; chunk by chunk, each
+    finished chunk handed to the record."""
 
-    def __init__(self, n: int, ref_pos, noise, options: SimulationOptions, limit: float, encoders: Legs):
-        self.n, self.noise, self.limit, self.encoders = n, noise, limit, encoders
+    def __init__(self, n: int, reference: _Reference, options: SimulationOptions, limit: float, encoders: Legs,
+                 record, stages: Stages):
+        self.n, self.reference, self.limit, self.encoders, self.record = n, reference, limit, encoders, record
+        self.stages, self.every = stages, options.record_every
         self.step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
         self.delay, self.substeps = bool(options.delay), int(options.substeps)
-        self.x, self.v = np.empty((n + 1, 3)), np.empty((n + 1, 3))
-        self.tau, self.q = np.empty((n + 1, N_LEGS)), np.empty((n + 1, N_LEGS))
+        self.rng = np.random.default_rng(options.seed) if options.noise_std > 0 else None
+        self.noise_std = options.noise_std
+        c = min(CHUNK, n + 1)
+        self.x, self.v = np.empty((c, 3)), np.empty((c, 3))
+        self.tau, self.q = np.empty((c, N_LEGS)), np.empty((c, N_LEGS))
         self.carry = np.zeros(sl.CARRY_SIZE)
         self.carry[sl.FAILED_MOTOR] = -1.0
-        self.done = 0  # samples recorded
+        self.done = 0  # samples recorded (whether kept or not)
 
-    def compiled(self, ck, pk, times, ref_pos, ref_vel, ref_acc, h: float, progress, controller) -> None:
+    def _chunk(self, a: int, b: int):
+        """The chunk's reference and noise (drawn in sequence: the same numbers as one draw for the whole run)."""
+        times, pos, vel, acc = self.reference.get(a, b)
+        noise = _NO_NOISE if self.rng is None else self.rng.normal(0.0, self.noise_std, (b - a, N_LEGS))
+        return times, pos, vel, acc, noise
+
+    def _keep(self, a: int, end: int, times, pos) -> None:
+        """Hand samples a … end − 1 of the chunk that starts at a to the record (every record_every-th)."""
+        rows = slice((-a) % self.every, end - a, self.every)
+        self.record.add(t=times[rows], x_desired=pos[rows], x=self.x[rows], xdot=self.v[rows],
+                        q_measured=self.q[rows], tau=self.tau[rows])
+
+    def finish(self, metadata):
+        return self.record.finish(metadata, int(self.carry[sl.SATURATED]), self.stages)
+
+    def compiled(self, ck, pk, h: float, controller) -> None:
         fail = np.zeros(sl.FAIL_SIZE)
-        k = 0
-        while k <= self.n:
-            stop = min(k + _PROGRESS_EVERY, self.n + 1)
-            nxt = sl.run(ck, pk, times, ref_pos, ref_vel, ref_acc, self.noise, self.step, self.limit, self.delay, h,
-                         self.substeps, k, stop, self.n, self.carry, self.x, self.v, self.tau, self.q, fail)
-            self.done = nxt
-            if progress is not None:
-                progress(nxt - k)
-            if fail[0]:
-                self._raise(fail, nxt, controller, ref_pos, ref_vel, ref_acc)
-            k = nxt
+        for a, b in self.reference.chunks():
+            times, pos, vel, acc, noise = self._chunk(a, b)
+            k = a
+            while k < b:
+                stop = min(k + _PROGRESS_EVERY, b)
+                nxt = sl.run(ck, pk, times, pos, vel, acc, noise, self.step, self.limit, self.delay, h,
+                             self.substeps, k, stop, self.n, a, self.carry, self.x, self.v, self.tau, self.q, fail)
+                self.done = nxt
+                self.stages(nxt - k)
+                if fail[0]:
+                    self._keep(a, nxt, times, pos)
+                    self._raise(fail, nxt - a, controller, pos, vel, acc)
+                k = nxt
+            self._keep(a, b, times, pos)
 
-    def _raise(self, fail, nxt: int, controller, ref_pos, ref_vel, ref_acc):
+    def _raise(self, fail, r: int, controller, ref_pos, ref_vel, ref_acc):
+        """The error of a compiled run stopped at chunk row r."""
         stage, status, leg, side, x = int(fail[0]), int(fail[1]), int(fail[2]), int(fail[3]), fail[4:7]
         if stage == sl.READ_FAILED:
             self.encoders.raise_for(status, x, leg)
         if stage == sl.CONTROL_FAILED:
-            controller._raise(status, leg, side, tuple(x), TrajectorySample(ref_pos[nxt], ref_vel[nxt],
-                                                                             ref_acc[nxt]))
+            controller._raise(status, leg, side, tuple(x), TrajectorySample(ref_pos[r], ref_vel[r], ref_acc[r]))
         if stage == sl.TORQUE_NONFINITE:
-            raise _Stop(f"the controller returned a non-finite torque {self.tau[nxt].tolist()}")
+            raise _Stop(f"the controller returned a non-finite torque {self.tau[r].tolist()}")
         if stage == sl.STEP_FAILED:
             if status in (legs.PARALLEL, legs.NONFINITE):
                 raise _Stop(f"the plant's dynamics became singular or non-finite at x = {tuple(x.tolist())}")
@@ -204,42 +309,46 @@ class _Run:
         c = self.carry.tolist()
         raise _Stop(f"the plate state became non-finite: x = {tuple(c[sl.X:sl.X + 3])}, ẋ = {tuple(c[sl.V:sl.V + 3])}")
 
-    def python(self, controller, advance, times, ref_pos, ref_vel, ref_acc, progress) -> None:
+    def python(self, controller, advance) -> None:
         carry, n, x, v, tau, q = self.carry, self.n, self.x, self.v, self.tau, self.q
         table, read, apply, ok = self.encoders.table, sl.read_encoders, sl.apply, legs.OK
-        noise, step, limit, delay = self.noise, self.step, self.limit, self.delay
+        step, limit, delay = self.step, self.limit, self.delay
         work = np.empty((N_LEGS, legs.OUT_COLUMNS))
-        isfinite, done = math.isfinite, 0
-        for k, t_k in enumerate(times.tolist()):
-            status, leg = read(table, carry[sl.X], carry[sl.X + 1], carry[sl.X + 2], noise, step, q, k, work)
-            if status != ok:
-                self.encoders.raise_for(status, carry[sl.X:sl.X + 3], leg)
-            out = _torques(controller(t_k, q[k], TrajectorySample(ref_pos[k], ref_vel[k], ref_acc[k])))
-            if not apply(k, out, limit, delay, carry, x, v, tau):
-                raise _Stop(f"the controller returned a non-finite torque {out.tolist()}")
-            self.done = k + 1
-            if k == n:
-                break
-            c = carry.tolist()
-            x1, v1 = advance(c[sl.X:sl.X + 3], c[sl.V:sl.V + 3], c[sl.APPLIED:sl.APPLIED + 4])
-            carry[sl.X:sl.X + 3], carry[sl.V:sl.V + 3] = x1, v1
-            if not isfinite(x1[0] + x1[1] + x1[2] + v1[0] + v1[1] + v1[2]):
-                raise _Stop(f"the plate state became non-finite: x = {tuple(x1)}, ẋ = {tuple(v1)}")
-            if progress is not None and k + 1 - done >= _PROGRESS_EVERY:
-                progress(k + 1 - done)
-                done = k + 1
-        if progress is not None:
-            progress(n + 1 - done)
+        isfinite, reported = math.isfinite, 0
+        for a, b in self.reference.chunks():
+            times, pos, vel, acc, noise = self._chunk(a, b)
+            try:
+                for j, t_k in enumerate(times.tolist()):
+                    k = a + j
+                    status, leg = read(table, carry[sl.X], carry[sl.X + 1], carry[sl.X + 2], noise, step, q, j, work)
+                    if status != ok:
+                        self.encoders.raise_for(status, carry[sl.X:sl.X + 3], leg)
+                    out = _torques(controller(t_k, q[j], TrajectorySample(pos[j], vel[j], acc[j])))
+                    if not apply(k, j, out, limit, delay, carry, x, v, tau):
+                        raise _Stop(f"the controller returned a non-finite torque {out.tolist()}")
+                    self.done = k + 1
+                    if k == n:
+                        break
+                    c = carry.tolist()
+                    x1, v1 = advance(c[sl.X:sl.X + 3], c[sl.V:sl.V + 3], c[sl.APPLIED:sl.APPLIED + 4])
+                    carry[sl.X:sl.X + 3], carry[sl.V:sl.V + 3] = x1, v1
+                    if not isfinite(x1[0] + x1[1] + x1[2] + v1[0] + v1[1] + v1[2]):
+                        raise _Stop(f"the plate state became non-finite: x = {tuple(x1)}, ẋ = {tuple(v1)}")
+                    if k + 1 - reported >= _PROGRESS_EVERY:
+                        self.stages(k + 1 - reported)
+                        reported = k + 1
+            except (_Stop, UnreachableError, SingularityError):
+                self._keep(a, self.done, times, pos)
+                raise
+            self._keep(a, b, times, pos)
+        self.stages(n + 1 - reported)
 
-    def result(self, times, ref_pos, metadata, m: int, status: str = "completed") -> SimulationResult:
-        if status != "completed":
-            metadata = dataclasses.replace(metadata, status=status)
-        return SimulationResult(t=times[:m], x_desired=ref_pos[:m], x=self.x[:m], xdot=self.v[:m],
-                                q_measured=self.q[:m], tau=self.tau[:m], saturation_count=int(self.carry[sl.SATURATED]),
-                                metadata=metadata)
+
+_NO_NOISE = np.empty((0, N_LEGS))
 
 
-def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian: bool = True) -> None:
+def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian: bool = True,
+                     first_sample: int = 0) -> None:
     """Refuse a reference that ``params``' robot cannot follow, naming the first bad sample.
 
     Vectorised IK (and, with ``jacobian``, the inverse Jacobian with its
@@ -249,6 +358,7 @@ def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian
     Args:
         positions: (N, 3) reference positions [m]; times: (N,) their instants [s].
         params: the robot; who: a few words saying whose robot it is.
+        first_sample: the run's sample number of ``positions[0]`` (for the message).
 
     Raises:
         UnreachableError, SingularityError.
@@ -267,10 +377,10 @@ def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian
             legs.raise_parallel(measure, f" at x = {tuple(round(v, 6) for v in positions[k].tolist())} m")
         robot.raise_for(status, positions[k], leg)
     except UnreachableError as exc:
-        raise UnreachableError(f"the trajectory leaves the workspace {who} at sample {k} "
+        raise UnreachableError(f"the trajectory leaves the workspace {who} at sample {first_sample + k} "
                                f"(t = {times[k]:.6g} s): {exc}", exc.leg, exc.shortfall) from None
     except SingularityError as exc:
-        raise SingularityError(f"the trajectory meets a singularity {who} at sample {k} "
+        raise SingularityError(f"the trajectory meets a singularity {who} at sample {first_sample + k} "
                                f"(t = {times[k]:.6g} s): {exc}", exc.kind, exc.measure) from None
 
 
