@@ -233,13 +233,30 @@ def replaced_folder(dest: str | os.PathLike, keep: Callable[[str], bool] = lambd
     os.mkdir(new)
     try:
         yield new
-        _swap(new, dest, keep)
     except BaseException:
         _remove(new)
         raise
+    try:
+        _swap(new, dest, keep)
+    except OSError as exc:  # the new folder is complete: never lose it
+        kept = _rescue(new, dest)
+        raise OSError(exc.errno, f"{dest} could not be replaced ({exc.strerror or exc}); the new folder is "
+                                 f"complete in {kept}") from exc
+
+
+def _rescue(new: Path, dest: Path) -> Path:
+    """Give a complete new folder that could not be swapped in a visible name beside ``dest`` (else leave it)."""
+    visible = dest.with_name(f"{dest.name}.new-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}")
+    try:
+        os.rename(new, visible)
+    except OSError:
+        return new
+    return visible
 
 
 def _swap(new: Path, dest: Path, keep: Callable[[str], bool]) -> None:
+    """Put ``new`` at ``dest``; raises OSError only if ``new`` is not in place (cleanup errors are left to
+    :func:`_recover` of the next swap)."""
     if not dest.exists():
         umask = os.umask(0)
         os.umask(umask)
@@ -250,10 +267,18 @@ def _swap(new: Path, dest: Path, keep: Callable[[str], bool]) -> None:
     os.chmod(new, dest.stat().st_mode & 0o7777)
     old = temporary_name(dest, "old")
     if _exchange(new, dest):  # dest is now the new folder; the old one is at `new`
-        os.rename(new, old)
+        try:
+            os.rename(new, old)
+        except OSError:  # the old folder stays at the ".new" name: the next swap recovers it
+            return
     else:
         os.rename(dest, old)
-        os.rename(new, dest)
+        try:
+            os.rename(new, dest)
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.rename(old, dest)  # put the old one back
+            raise
     _sync_folder(dest.parent)
     _carry_over(old, dest, keep)
     _remove(old)
