@@ -2,11 +2,17 @@
 ``r4pin --help`` is instant.
 
 Every argument is checked before any work starts (a bad window, a folder that
-cannot be written, a parameter file that does not parse), user mistakes end
-with a one-line ``r4pin COMMAND: error: ...`` and exit status 1 (2 for
-argparse's own usage errors), a closed output pipe (``r4pin simulate ... |
-head``) ends quietly with status 141, Ctrl+C with 130. The modelling
-assumptions behind every command are in docs/model.md.
+cannot be written — tried with a probe file —, a parameter file that does not
+parse), user mistakes end with a one-line ``r4pin COMMAND: error: ...`` and
+exit status 1 (2 for argparse's own usage errors and for what the operating
+system refuses: a path that is a folder, a file that cannot be read, a disk
+that fills up), a closed output pipe (``r4pin simulate ... | head``) ends
+quietly with status 141, Ctrl+C with 130, SIGTERM with 143 (temporaries
+removed, worker processes stopped). A result computed is never lost: if its
+file cannot be written after the work after all, it goes to
+``./r4pin-COMMAND-DATE-PID.EXT`` (else the system's temporary folder) and the
+message says where, with exit status 1. The modelling assumptions behind
+every command are in docs/model.md.
 """
 
 from __future__ import annotations
@@ -65,6 +71,42 @@ def _number(low: float = -math.inf, strict: bool = False):
 
 class _UsageError(Exception):
     """A combination of arguments that argparse cannot check by itself (exit status 2)."""
+
+
+class _Terminated(BaseException):
+    """SIGTERM, turned into an exception so that temporaries are removed and workers stopped on the way out."""
+
+
+def _fallback_paths(path, command: str):
+    """Where a result goes if its own path cannot be written after the work: the working directory, then the
+    system's temporary folder (a name no one else uses)."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    name = f"r4pin-{command}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}{Path(path).suffix}"
+    return [Path.cwd() / name, Path(tempfile.gettempdir()) / name]
+
+
+def _write_result(write, path, command: str):
+    """``write(path)``; if that fails with an OSError after the work is done, write to a fallback and say where.
+
+    Returns (the path written, None) or (the fallback path, the problem); raises OSError only if no fallback
+    could be written either.
+    """
+    try:
+        return write(path), None
+    except OSError as exc:
+        problem = f"could not write {path}: {exc.strerror or exc}"
+        fallbacks = _fallback_paths(path, command)
+        for fallback in fallbacks:
+            try:
+                written = write(fallback)
+            except OSError:
+                continue
+            print(f"r4pin {command}: error: {problem}; the result is saved in {written} instead", file=sys.stderr)
+            return written, problem
+        raise OSError(exc.errno, f"{problem}, nor in {' or '.join(map(str, fallbacks))}") from exc
 
 
 # ------------------------------------------------------------------------------------------ commands
@@ -202,17 +244,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         result = simulate(trajectory, controller, plant, duration=args.duration, substeps=args.substeps,
                           quantization=args.quantization, noise=args.noise, delay=args.delay, seed=args.seed,
+                          record_every=args.record_every, out=args.out if args.stream else None,
                           progress=None if bar is None else bar.update)
     except SimulationDivergedError as exc:
-        path = exc.result.save(args.out)
-        print(f"r4pin simulate: error: {exc}\n(the partial result, {len(exc.result)} samples, is in {path})",
-              file=sys.stderr)
+        if exc.result is not None:
+            path, _ = _write_result(exc.result.save, args.out, "simulate")
+            rows = len(exc.result)
+        else:  # streamed: the partial result is already in its file
+            from .results import SimulationResult
+
+            path, rows = exc.path, len(SimulationResult.load(exc.path))
+        print(f"r4pin simulate: error: {exc}\n(the partial result, {rows} samples, is in {path})", file=sys.stderr)
         return 1
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    path = result.save(args.out)
+    if args.stream:
+        from .results import SimulationResult
+
+        path, result, lost = result, SimulationResult.load(result), None
+    else:
+        path, lost = _write_result(result.save, args.out, "simulate")
     if args.window is not None:
         window = tuple(args.window)
     elif args.case == "spiral" and result.t[-1] >= PAPER_SPIRAL_WINDOW[1]:
@@ -225,7 +278,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"{args.case}, {controller!r} on {plant!r}: {len(result)} samples in {wall:.1f} s "
           f"({wall / len(result) * 1e6:.0f} µs a sample); wrote {path}\n")
     print(metrics(result, window=window, stop_times=stops).table())
-    return 0
+    return 0 if lost is None else 1
 
 
 def _report_out(args: argparse.Namespace):
@@ -274,7 +327,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             return 1
         print(f"r4pin report --check: every number of {summary} reproduced")
         return 0
-    out = check_output_path(_report_out(args), "--out", directory=True)
+    out = check_output_path(_report_out(args), "--out", directory=True, as_set=True)
     generate(out, quick=args.quick, progress=progress, workers=args.workers, keep_runs=args.keep_runs,
              studies=args.studies)
     runs = f", the runs in {out / 'runs'}" if args.keep_runs else ""
@@ -430,14 +483,19 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     config = _identify_config(args)  # raises the typed errors before any simulation
     from .identification import run_identification
     from .params import atomic_write_text
+    from .paths import check_output_path
 
+    if args.out:
+        args.out = check_output_path(args.out, "--out")
     out = run_identification(config, progress=None if args.quiet else
                              (lambda text: print(f"... {text}", file=sys.stderr, flush=True)))
     out.pop("objects")
     print(_identify_table(out))
     if args.out:
-        atomic_write_text(args.out, json.dumps(out, indent=1, sort_keys=True) + "\n")
-        print(f"wrote {args.out}")
+        text = json.dumps(out, indent=1, sort_keys=True) + "\n"
+        path, lost = _write_result(lambda p: (atomic_write_text(p, text), p)[1], args.out, "identify")
+        print(f"wrote {path}")
+        return 0 if lost is None else 1
     return 0
 
 
@@ -485,8 +543,12 @@ def _cmd_capability(args: argparse.Namespace) -> int:
         raise InvalidParameterError("--itot sets the simplified model's Itot (a number > 0 [kg·m²])")
     if args.map_n < 5:
         raise InvalidParameterError(f"--map-n must be at least 5, got {args.map_n}")
-    if args.map is not None and not Path(args.map).resolve().parent.is_dir():
-        raise InvalidParameterError(f"--map: the folder of {args.map} does not exist")
+    if args.map is not None:
+        from .paths import check_output_path
+
+        if not Path(args.map).expanduser().absolute().parent.is_dir():
+            raise InvalidParameterError(f"--map: the folder of {args.map} does not exist")
+        args.map = str(check_output_path(args.map, "--map"))
 
     import numpy as np
 
@@ -563,7 +625,11 @@ def _cmd_cycle(args: argparse.Namespace) -> int:
         if any(len(p) != 3 for p in points):
             raise InvalidParameterError(f"--points must be X,Y,Z triples [m], got {args.points}")
     from .params import R4Params
+    from .paths import check_output_path
     from .timing import adept_cycle, optimal_cycle, paper_cycle, waypoint_cycle
+
+    if args.out:
+        args.out = check_output_path(args.out, "--out")
     from .timing.verification import check_move
 
     params = R4Params.load(args.params) if args.params else R4Params()
@@ -591,8 +657,10 @@ def _cmd_cycle(args: argparse.Namespace) -> int:
     if args.out:
         from .params import atomic_write_text
 
-        atomic_write_text(args.out, json.dumps(out, indent=1, sort_keys=True) + "\n")
-        print(f"\nwrote {args.out}")
+        text = json.dumps(out, indent=1, sort_keys=True) + "\n"
+        path, lost = _write_result(lambda p: (atomic_write_text(p, text), p)[1], args.out, "cycle")
+        print(f"\nwrote {path}")
+        return 0 if lost is None else 1
     return 0
 
 
@@ -740,6 +808,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="metrics window [s] (default: the paper's [10.46, 10.64] s for the spiral, the whole run "
                         "otherwise)")
     p.add_argument("--out", required=True, help="result file to write (.npz)")
+    p.add_argument("--record-every", type=_positive_int, default=1, metavar="N",
+                   help="keep every N-th sample in the record (the run still computes every one)")
+    p.add_argument("--stream", action="store_true",
+                   help="write the record to --out as the run goes (constant memory; for long runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     from .viewer.player import MAX_EXPORT_MB
@@ -849,8 +921,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.summary:
         if args.study or args.out:
             raise InvalidInputError("--summary STORE takes no STUDY and no --out")
+        from .paths import check_output_path
         from .study.summary import summarize, write_summary
 
+        if args.plots:
+            check_output_path(args.plots, "--plots", directory=True)
         summary = summarize(args.summary)
         plots = write_summary(summary, args.plots or f"{str(args.summary).rstrip('/')}.summary")
         print(summary.text())
@@ -859,9 +934,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not args.study or not (args.out or args.dry_run):
         raise InvalidInputError("give a STUDY (a TOML file or a shipped study's name) and --out STORE "
                                 "(or --summary STORE, or --list)")
+    from .paths import check_output_path
     from .study.spec import load_study
     from .study.store import require
 
+    if args.out and not args.dry_run:
+        check_output_path(args.out, "--out", directory=True)
     study = load_study(args.study)
     if args.draws is not None or args.set:
         study = study.with_changes(draws=args.draws, settings=dict(args.set or []))
@@ -922,8 +1000,18 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    import signal
+
     from .errors import R4Error
 
+    def terminate(signum, frame):
+        raise _Terminated()
+
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, terminate)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        pass
     try:
         status = args.func(args)
         sys.stdout.flush()  # inside the try: a reader that went away shows up here, not at exit
@@ -937,12 +1025,32 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"r4pin {args.command}: interrupted", file=sys.stderr)
         return 130
+    except _Terminated:
+        print(f"r4pin {args.command}: terminated", file=sys.stderr)
+        return 143
     except BrokenPipeError:
         # the reader went away (r4pin simulate ... | head): stop quietly, and keep Python's
         # final flush of stdout from failing again
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except OSError as exc:  # a file or folder the user named (or the machine) refused: not a bug of r4pin
+        print(f"r4pin {args.command}: error: {_os_error_text(exc)}", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError as exc:
+        print(f"r4pin {args.command}: error: a file given is not UTF-8 text ({exc.reason} at byte {exc.start})",
+              file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _os_error_text(exc: OSError) -> str:
+    """An OSError as one line: what went wrong and on which path(s)."""
+    what = exc.strerror or str(exc)
+    paths = [p for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{what}: {' -> '.join(map(str, paths))}" if paths else what
 
 
 if __name__ == "__main__":  # pragma: no cover

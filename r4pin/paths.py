@@ -65,9 +65,15 @@ def inside_installed_packages(path: str | os.PathLike) -> bool:
     return any(p == d or d in p.parents for d in _library_dirs())
 
 
-def check_output_path(path: str | os.PathLike, what: str, directory: bool = False) -> Path:
+def check_output_path(path: str | os.PathLike, what: str, directory: bool = False, as_set: bool = False) -> Path:
     """Refuse an output path before any work is done: inside installed packages, an existing
     directory where a file is wanted (or the reverse), or a folder that cannot be written.
+
+    "Cannot be written" is tried, not guessed from permission bits: a probe file is created (and
+    removed) in the folder that will hold the output, or in the first of its ancestors that exists
+    (a read-only mount, a full quota, root on a read-only file system are all caught). ``as_set``: the
+    output is a folder replaced as a whole (r4pin.atomic.replaced_folder), so it is its parent that
+    must be writable.
 
     Returns the absolute path. Raises InvalidInputError naming ``what`` and the path.
     """
@@ -80,9 +86,31 @@ def check_output_path(path: str | os.PathLike, what: str, directory: bool = Fals
             raise InvalidInputError(f"{what} {p}: exists and is not a folder")
     elif p.is_dir():
         raise InvalidInputError(f"{what} {p}: is a folder, a file name is needed")
-    existing = p if directory and p.is_dir() else p.parent
-    while not existing.exists():  # the folders still to be made: the first existing one must be writable
-        existing = existing.parent
-    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise InvalidInputError(f"{what} {p}: cannot write in {existing}")
+    existing = p if directory and not as_set and p.is_dir() else p.parent
+    while not existing.exists() and existing != existing.parent:  # folders still to be made: the first
+        existing = existing.parent                                 # existing one must be writable
+    if not existing.is_dir():
+        raise InvalidInputError(f"{what} {p}: cannot write in {existing}: it is not a folder")
+    problem = _cannot_write(existing)
+    if problem:
+        raise InvalidInputError(f"{what} {p}: cannot write in {existing}: {problem}")
     return p
+
+
+def _cannot_write(folder: Path) -> str | None:
+    """Why a file cannot be made in ``folder`` (tried with a probe file), or None if it can."""
+    from .atomic import temporary_name
+
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return "permission denied"
+    probe = temporary_name(folder / "write-probe", "tmp")
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
+    return None
