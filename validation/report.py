@@ -41,7 +41,8 @@ from . import plots
 from .identification_study import identification_part
 from .runs import CASES, RunSpec, run_all
 
-__all__ = ["generate", "check", "compare_summaries", "mujoco_part", "SCHEMA_VERSION", "SHIPPED_SUMMARIES"]
+__all__ = ["generate", "report_owns", "check", "compare_summaries", "mujoco_part", "SCHEMA_VERSION",
+           "SHIPPED_SUMMARIES"]
 
 SCHEMA_VERSION = 1
 #: The committed reports (in a source checkout) and the summaries an installed package ships with them.
@@ -265,17 +266,37 @@ def mujoco_part(quick: bool) -> dict:
     return {"available": True, **mujoco_crosscheck.summary(n=50 if quick else 500)}
 
 
+def report_owns(name: str) -> bool:
+    """True for an entry of a report folder that :func:`generate` writes (and so replaces): report.md, the
+    JSON files, the figures, runs/ and studies/. Anything else in the folder (a nested ``quick/`` report, a
+    file of the user's) is kept as it is."""
+    return name in ("report.md", "summary.json", "timing.json", "runs", "studies") or name.endswith(".png") or (
+        name.startswith("study_") and name.endswith(".json"))
+
+
 def generate(out: str | Path, quick: bool = False, progress: bool = True, workers: int = 2,
              runs_dir: str | Path | None = None, keep_runs: bool = False, studies: str | None = None) -> dict:
     """Write report.md, figures and summary.json under ``out``; return the summary.
+
+    The report folder is replaced as a set (r4pin.atomic.replaced_folder): everything is written into a
+    sibling temporary folder, which is swapped with ``out`` at the end, so that ``out`` holds the whole old
+    report or the whole new one, never a mix, whatever stops the run (Ctrl+C, kill -9, an error); what a
+    killed run leaves is removed by the next one. Entries of ``out`` the report does not own
+    (:func:`report_owns`: a nested ``quick/`` report, the user's files) are carried over.
 
     The simulation runs are saved (``.npz`` with their configuration) under
     ``runs_dir``, or ``out/runs`` with ``keep_runs``; by default not at all.
     ``studies``: the size of section 8 (validation/study_section.SIZES: "quick", "report", "full"; "off":
     none; default "quick" with ``quick``, else "report").
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from r4pin.atomic import replaced_folder
+
+    with replaced_folder(out, keep=lambda name: not report_owns(name)) as new:
+        return _generate(new, quick, progress, workers, runs_dir, keep_runs, studies)
+
+
+def _generate(out: Path, quick: bool, progress: bool, workers: int, runs_dir, keep_runs: bool,
+              studies: str | None) -> dict:
     started = time.perf_counter()
     fid = fidelity_part(out, quick, progress)
     t_fid = time.perf_counter() - started

@@ -9,7 +9,9 @@ report's short name for a library :class:`r4pin.study.RunConfig`
 
 from __future__ import annotations
 
+import contextlib
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -120,8 +122,6 @@ def build(spec: RunSpec):
 
 def run_one(spec: RunSpec, out_dir: str | None = None):
     """Simulate one run; save it (with its metadata) under out_dir if given. Returns (spec, result, seconds)."""
-    import time
-
     run = build_config(spec.to_config())
     t0 = time.perf_counter()
     result = r4pin.simulate(run.trajectory, run.controller, run.plant, **run.simulate_kwargs)
@@ -133,8 +133,64 @@ def run_one(spec: RunSpec, out_dir: str | None = None):
 
 def _worker(args):
     spec, out_dir = args
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     return run_one(spec, out_dir)
+
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker process end when ``parent`` (the process that started the pool) does.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, the kernel kills the worker the moment its parent dies,
+    kill -9 included. Everywhere: a daemon thread that checks every half second that the parent is still
+    the same process (the worker's parent pid did not change; elsewhere, that ``parent`` is alive) and ends
+    the worker otherwise. Also: Ctrl+C reaches the whole process group, so the workers ignore SIGINT and
+    let the parent stop them (no traceback per worker).
+    """
+    import signal
+    import sys
+    import threading
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with contextlib.suppress(ValueError, OSError):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the prctl above: nothing would kill us
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent or not _alive(parent):
+                os._exit(1)
+
+    threading.Thread(target=watch, name="r4pin-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: pending runs cancelled, running workers killed (their files are in the report's
+    temporary folder, removed with it)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the workers (CPython's executor)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.kill()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(timeout=5)
 
 
 def run_all(specs: list[RunSpec], out_dir: Path | None, workers: int = 2, progress: bool = True) -> dict:
@@ -149,12 +205,18 @@ def run_all(specs: list[RunSpec], out_dir: Path | None, workers: int = 2, progre
             out[spec.key] = run_one(spec, None if out_dir is None else str(out_dir))
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # the workers die with this process (kill -9 included) and are stopped on Ctrl+C or any error
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent, initargs=(os.getpid(),))
+        try:
             futures = [pool.submit(_worker, (spec, None if out_dir is None else str(out_dir))) for spec in order]
             for fut in as_completed(futures):
                 spec, result, seconds = fut.result()
                 out[spec.key] = (spec, result, seconds)
                 bar.update()
+        except BaseException:
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
     bar.close()
     return out
 

@@ -1,0 +1,116 @@
+"""Faults during `r4pin report`: kill -9, SIGTERM and Ctrl+C of the command while its simulation workers run.
+
+What must hold: no worker process outlives the command (checked on the process table, psutil, a few seconds
+after), the report folder holds the whole old report (as a set: every file the old one), and what the
+killed run left is removed by the next write of that folder.
+
+To reach the worker pool at once, the report's first part (model fidelity, a minute of work that starts no
+process) is replaced by a stub in the child interpreter; the rest is the real command: the CLI, the report's
+folder swap and the simulation pool of validation/runs.py.
+"""
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from r4pin.validation.report import report_owns
+
+from r4pin.atomic import replaced_folder
+
+WAIT = 90.0  # s: the most the workers may take to appear (a fresh interpreter imports r4pin and pinocchio)
+GONE = 5.0  # s: the most the workers may outlive the command
+
+_SCRIPT = """
+import sys
+from r4pin.validation import report
+report.fidelity_part = lambda out, quick, progress: {"figures": {}}
+from r4pin.cli import main
+sys.exit(main(["report", "--quick", "--out", sys.argv[1], "--studies", "off", "--workers", "2", "--no-progress"]))
+"""
+
+
+def _old_report(folder: Path) -> None:
+    folder.mkdir()
+    for name in ("report.md", "summary.json", "timing.json", "fig.png"):
+        (folder / name).write_text(f"old {name}")
+    (folder / "quick").mkdir()
+    (folder / "quick" / "report.md").write_text("nested")
+
+
+def _is_old_set(folder: Path) -> bool:
+    names = {p.name for p in folder.iterdir()}
+    return names == {"report.md", "summary.json", "timing.json", "fig.png", "quick"} and all(
+        (folder / n).read_text() == f"old {n}" for n in ("report.md", "summary.json", "timing.json", "fig.png"))
+
+
+def _start(out: Path, log: Path):
+    # output to a file, not a pipe: a surviving worker would hold a pipe open and hang the test
+    with open(log, "w") as fh:
+        proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_SCRIPT), str(out)], stdout=fh, stderr=fh,
+                                start_new_session=True)
+    parent = psutil.Process(proc.pid)
+    deadline = time.monotonic() + WAIT
+    while time.monotonic() < deadline:
+        workers = [p for p in parent.children(recursive=True) if p.status() != psutil.STATUS_ZOMBIE]
+        if len(workers) >= 2:
+            time.sleep(1.0)  # the workers are simulating now
+            return proc, parent.children(recursive=True)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    proc.kill()
+    proc.wait(timeout=30)
+    pytest.fail(f"the report's workers did not start within {WAIT} s (exit {proc.returncode}): "
+                f"{log.read_text()[-2000:]}")
+
+
+def _alive(procs) -> list:
+    _, alive = psutil.wait_procs(procs, timeout=GONE)
+    return [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def _hidden(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+@pytest.mark.parametrize("how", ["kill -9", "SIGTERM", "Ctrl+C"])
+def test_a_stopped_report_leaves_no_worker_and_the_old_report(tmp_path, how):
+    out = tmp_path / "report"
+    _old_report(out)
+    log = tmp_path / "log.txt"
+    proc, workers = _start(out, log)
+    assert any((tmp_path / n).is_dir() for n in _hidden(tmp_path))  # the new report is being written beside
+    try:
+        if how == "kill -9":
+            os.kill(proc.pid, signal.SIGKILL)
+        elif how == "SIGTERM":
+            os.kill(proc.pid, signal.SIGTERM)
+        else:  # a terminal's Ctrl+C: SIGINT to the whole foreground process group
+            os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=60)
+        alive = _alive(workers)
+    finally:
+        for p in workers:  # whatever the outcome, leave no process of this test behind
+            with contextlib.suppress(psutil.Error):
+                p.kill()
+    err = log.read_text()
+    assert alive == [], f"{how}: workers still running"
+    assert _is_old_set(out)
+    if how == "kill -9":
+        assert proc.returncode == -signal.SIGKILL
+        assert _hidden(tmp_path)  # the killed run's temporary folder: removed by the next write below
+        with replaced_folder(out, keep=lambda name: not report_owns(name)) as new:
+            (new / "report.md").write_text("next")
+        assert _hidden(tmp_path) == [] and (out / "report.md").read_text() == "next"
+        assert (out / "quick" / "report.md").read_text() == "nested" and not (out / "fig.png").exists()
+    else:
+        assert proc.returncode == (143 if how == "SIGTERM" else 130), err
+        assert "Traceback" not in err, err  # neither the command nor its workers print one
+        assert _hidden(tmp_path) == []  # cleaned on the way out
