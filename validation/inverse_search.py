@@ -1,0 +1,283 @@
+"""The machinery of the inverse fidelity study (section 7): unknowns, priors, the consistent region.
+
+An :class:`Unknown` is one departure from the nominal robot with a prior range; a
+:class:`ParameterSet` a choice of them on one plant; a :class:`Target` the published
+metrics with their tolerances. :func:`search` maps the region of the prior box where
+every simulated metric is within tolerance: a scrambled Sobol design, then rounds that
+simulate where a surrogate (radial basis functions, scipy's ``RBFInterpolator``, of
+asinh(metric / tolerance) over the unit box) predicts consistency, spread by greedy
+maximin. Only simulated points count as consistent; the surrogate serves to choose
+them, to find the least-squares best point (L-BFGS-B, then simulated) and to draw the
+misfit profiles. A finite-difference Jacobian of the residuals at the best point gives
+the identifiable combinations (:func:`jacobian_directions`).
+
+Each design round is one batch of independent plain-data runs (``runner``), which is
+what a sweep engine would take in its place.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.interpolate import RBFInterpolator
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from r4pin.errors import InvalidParameterError
+
+from .inverse_runs import Realisation, StudyRun
+
+__all__ = ["Unknown", "ParameterSet", "Target", "SearchConfig", "search", "residuals", "jacobian_directions",
+           "maximin"]
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """One departure: the Realisation fields it sets, its prior range [low, high] (log-uniform if ``log``)."""
+
+    name: str
+    fields: tuple[str, ...]
+    low: float
+    high: float
+    log: bool
+    nominal: float
+    unit: str
+    why: str
+
+    def value(self, u):
+        """Prior value(s) at unit coordinate(s) u ∈ [0, 1]."""
+        u = np.asarray(u, dtype=float)
+        return self.low * (self.high / self.low) ** u if self.log else self.low + u * (self.high - self.low)
+
+    def unit_of(self, v):
+        v = np.asarray(v, dtype=float)
+        return np.log(v / self.low) / math.log(self.high / self.low) if self.log else (v - self.low) / (
+            self.high - self.low)
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """A choice of unknowns on one plant ("closed-loop" or "simplified")."""
+
+    key: str
+    title: str
+    plant: str
+    unknowns: tuple[Unknown, ...]
+
+    @property
+    def names(self) -> list[str]:
+        return [u.name for u in self.unknowns]
+
+    def values(self, unit) -> np.ndarray:
+        """(n, d) prior values of (n, d) unit coordinates."""
+        unit = np.atleast_2d(unit)
+        return np.column_stack([u.value(unit[:, j]) for j, u in enumerate(self.unknowns)])
+
+    def realisation(self, values, base: Realisation | None = None) -> Realisation:
+        changes = {f: float(v) for u, v in zip(self.unknowns, values, strict=True) for f in u.fields}
+        return (base or Realisation()).replace(**changes)
+
+    def nominal_unit(self) -> np.ndarray:
+        return np.array([float(np.clip(u.unit_of(u.nominal), 0.0, 1.0)) for u in self.unknowns])
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "title": self.title, "plant": self.plant,
+                "unknowns": [asdict(u) | {"fields": list(u.fields)} for u in self.unknowns]}
+
+
+@dataclass(frozen=True)
+class Target:
+    """Published metrics to match: ``values`` (k,) ordered as inverse_runs.METRICS, half-widths ``tolerance``."""
+
+    case: str
+    controller: str
+    values: tuple[float, ...]
+    tolerance: tuple[float, ...]
+
+
+def residuals(metrics, target: Target) -> np.ndarray:
+    """(metrics − published) / tolerance, (..., k); consistent where every |r| ≤ 1."""
+    return (np.asarray(metrics, dtype=float) - np.asarray(target.values)) / np.asarray(target.tolerance)
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """How the consistent region is mapped (sizes, seed)."""
+
+    n_initial: int = 32
+    rounds: int = 3
+    per_round: int = 16
+    candidates: int = 8192
+    margin: float = 1.2  # a round simulates candidates the surrogate puts within margin × tolerance
+    step: float = 0.03  # finite-difference step of the Jacobian, in unit (prior) coordinates
+    seed: int = 20
+
+
+def _surrogate(unit, metrics, target: Target):
+    """Metrics as a function of unit coordinates: RBF (thin-plate spline, linear tail) of asinh(m / tol)."""
+    tol = np.asarray(target.tolerance)
+    _, keep = np.unique(unit, axis=0, return_index=True)  # a repeated point would make the system singular
+    keep = np.sort(keep)
+    rbf = RBFInterpolator(unit[keep], np.arcsinh(metrics[keep] / tol), kernel="thin_plate_spline", degree=1)
+    return lambda u: tol * np.sinh(rbf(np.atleast_2d(u)))
+
+
+def maximin(pool: np.ndarray, existing: np.ndarray, k: int) -> np.ndarray:
+    """Indices of k points of ``pool`` chosen greedily, each the farthest from ``existing`` and those chosen."""
+    d = np.min(np.linalg.norm(pool[:, None, :] - existing[None, :, :], axis=2), axis=1) if len(existing) else \
+        np.full(len(pool), np.inf)
+    chosen = []
+    for _ in range(min(k, len(pool))):
+        i = int(np.argmax(d))
+        chosen.append(i)
+        d = np.minimum(d, np.linalg.norm(pool - pool[i], axis=1))
+        d[i] = -1.0
+    return np.array(chosen, dtype=int)
+
+
+def _evaluate(pset: ParameterSet, target: Target, unit: np.ndarray, runner) -> np.ndarray:
+    runs = [StudyRun(target.case, target.controller, pset.plant, pset.realisation(v)) for v in pset.values(unit)]
+    return np.array(runner(runs))
+
+
+def search(pset: ParameterSet, target: Target, config: SearchConfig, runner) -> dict:
+    """Map the region of ``pset``'s prior box consistent with ``target``; see the module docstring.
+
+    ``runner`` simulates a batch: StudyRuns -> their metric vectors (a :class:`validation.inverse_runs.Runner`).
+
+    Returns a JSON-able dict: the simulated points (unit coordinates, values, metrics, residuals), the
+    consistent ones, the best point, the Jacobian's singular directions there, the surrogate's
+    profiles and its error on each round's new points (predicted before they were simulated).
+    """
+    d = len(pset.unknowns)
+    if config.n_initial < d + 2:
+        raise InvalidParameterError(f"n_initial must be >= {d + 2} for {d} unknowns, got {config.n_initial}",
+                                    "n_initial")
+    unit = qmc.Sobol(d, scramble=True, seed=config.seed).random(config.n_initial)
+    metrics = _evaluate(pset, target, unit, runner)
+    pool = qmc.Sobol(d, scramble=True, seed=config.seed + 1).random(config.candidates)
+    fresh = np.ones(len(pool), dtype=bool)  # pool points not simulated yet
+    surrogate_errors = []
+    for _ in range(config.rounds):
+        predict = _surrogate(unit, metrics, target)
+        score = np.where(fresh, np.max(np.abs(residuals(predict(pool), target)), axis=1), np.inf)
+        near = np.flatnonzero(score <= config.margin)
+        if len(near) < config.per_round:  # too few predicted consistent: the best predicted, spread out
+            near = np.argsort(score)[:10 * config.per_round]
+        picked = near[maximin(pool[near], unit, config.per_round)]
+        fresh[picked] = False
+        new = pool[picked]
+        m_new = _evaluate(pset, target, new, runner)
+        surrogate_errors.append(np.abs(residuals(predict(new), target) - residuals(m_new, target)))
+        unit, metrics = np.vstack([unit, new]), np.vstack([metrics, m_new])
+    predict = _surrogate(unit, metrics, target)
+    # the least-squares best point: the surrogate minimised from the three best simulated points, then simulated
+    r = residuals(metrics, target)
+    starts = unit[np.argsort(np.sum(r**2, axis=1))[:3]]
+    fits = [minimize(lambda u: float(np.sum(residuals(predict(u), target) ** 2)), s, method="L-BFGS-B",
+                     bounds=[(0.0, 1.0)] * d) for s in starts]
+    u_fit = min(fits, key=lambda f: f.fun).x
+    if np.min(np.linalg.norm(unit - u_fit, axis=1)) > 1e-9:  # a new point: simulate it
+        unit, metrics = np.vstack([unit, u_fit]), np.vstack([metrics, _evaluate(pset, target, u_fit[None, :],
+                                                                                runner)])
+    r = residuals(metrics, target)
+    best = int(np.argmin(np.sum(r**2, axis=1)))
+    jac = _jacobian(pset, target, unit[best], metrics[best], config.step, runner)
+    worst = np.max(np.abs(r), axis=1)
+    consistent = np.flatnonzero(worst <= 1.0)
+    err = np.concatenate(surrogate_errors) if surrogate_errors else np.zeros((0, len(target.values)))
+    return {
+        "parameter_set": pset.to_dict(), "target": asdict(target), "config": asdict(config),
+        "runs": int(len(unit) + jac["runs"]),
+        "points": {"unit": unit.tolist(), "values": pset.values(unit).tolist(), "metrics": metrics.tolist(),
+                   "worst_residual": worst.tolist()},
+        "consistent": {"count": int(len(consistent)), "indices": consistent.tolist(),
+                       "ranges": _ranges(pset, unit[consistent]),
+                       "count_by_tolerance": {f"{f:g}": int(np.sum(worst <= f)) for f in (0.5, 1.0, 2.0)}},
+        "best": {"index": best, "values": pset.values(unit[best])[0].tolist(), "metrics": metrics[best].tolist(),
+                 "residuals": r[best].tolist(), "sum_squares": float(np.sum(r[best] ** 2)),
+                 "surrogate_fit_at": pset.values(u_fit)[0].tolist()},
+        "jacobian": jac,
+        "profiles": _profiles(pset, predict, target, unit[np.argsort(np.sum(r**2, axis=1))[:3]], seed=config.seed + 2),
+        "surrogate_error": {"points": int(len(err)), "median": float(np.median(err)) if len(err) else None,
+                            "max": float(np.max(err)) if len(err) else None},
+    }
+
+
+def _ranges(pset: ParameterSet, unit: np.ndarray) -> dict:
+    if len(unit) == 0:
+        return {u.name: None for u in pset.unknowns}
+    v = pset.values(unit)
+    return {u.name: [float(v[:, j].min()), float(v[:, j].max())] for j, u in enumerate(pset.unknowns)}
+
+
+def _profiles(pset: ParameterSet, predict, target: Target, starts: np.ndarray, steps: int = 16,
+              seed: int = 0) -> dict:
+    """Per unknown, on a grid of ``steps`` + 1 values over its prior (ends included): the surrogate's smallest
+    worst residual max|r̂| over the other unknowns, and the span of grid values where it is ≤ 1 (to one grid
+    step, 1/steps of the prior). At each grid value: the best of 256 Sobol points, ``starts`` and the previous
+    value's optimum over the other unknowns; where that is > 1, polished by L-BFGS-B on the smooth ‖r̂‖₈."""
+    d = len(pset.unknowns)
+    others = qmc.Sobol(d - 1, scramble=True, seed=seed).random(256)
+    out = {}
+    grid = np.linspace(0.0, 1.0, steps + 1)
+    for j, u in enumerate(pset.unknowns):
+        rest = np.vstack([others, np.delete(starts, j, axis=1)])
+        best = np.empty(len(grid))
+        previous = None  # the last grid value's optimum: a continuation start
+        for g, c in enumerate(grid):
+            pool = rest if previous is None else np.vstack([rest, previous])
+            worst = np.max(np.abs(residuals(predict(np.insert(pool, j, c, axis=1)), target)), axis=1)
+            k = int(np.argmin(worst))
+            best[g] = worst[k]
+            if worst[k] > 1.0:  # polish only where the sample has not settled it
+                fit = minimize(lambda y, c=c, j=j: float(np.sum(residuals(predict(np.insert(y, j, c)), target)
+                                                                ** 8) ** 0.125), pool[k], method="L-BFGS-B",
+                               bounds=[(0.0, 1.0)] * (d - 1), options={"maxiter": 30})
+                best[g] = min(best[g], float(np.max(np.abs(residuals(predict(np.insert(fit.x, j, c)), target)))))
+                previous = fit.x[None, :]
+            else:
+                previous = pool[k][None, :]
+        inside = np.flatnonzero(best <= 1.0)
+        interval = None if len(inside) == 0 else [float(u.value(grid[inside[0]])), float(u.value(grid[inside[-1]]))]
+        out[u.name] = {"grid": u.value(grid).tolist(), "min_worst_residual": best.tolist(), "interval": interval}
+    return out
+
+
+def _jacobian(pset: ParameterSet, target: Target, u0: np.ndarray, m0: np.ndarray, step: float, runner) -> dict:
+    """Residuals' Jacobian in unit coordinates at u0 (central differences, one-sided at a bound) and its SVD."""
+    d = len(u0)
+    plus, minus = np.minimum(u0 + step, 1.0), np.maximum(u0 - step, 0.0)
+    pts = []
+    for j in range(d):
+        for v in (plus[j], minus[j]):
+            p = u0.copy()
+            p[j] = v
+            pts.append(p)
+    m = _evaluate(pset, target, np.array(pts), runner)
+    r = residuals(m, target)
+    r0 = residuals(m0, target)
+    J = np.empty((len(r0), d))
+    for j in range(d):
+        hi, lo = r[2 * j], r[2 * j + 1]
+        a, b = plus[j], minus[j]
+        if a == u0[j]:
+            hi, a = r0, u0[j]
+        if b == u0[j]:
+            lo, b = r0, u0[j]
+        J[:, j] = (hi - lo) / (a - b)
+    return {"runs": len(pts), "step": step, "matrix": J.tolist(), **jacobian_directions(J, pset.names)}
+
+
+def jacobian_directions(J: np.ndarray, names: list[str]) -> dict:
+    """SVD of a residual Jacobian in unit coordinates: singular values, right singular vectors, and for each
+    direction the width of the consistent band along it (2/σ, in units of the prior range; ≥ 1: not identified)."""
+    _, s, vt = np.linalg.svd(np.asarray(J, dtype=float), full_matrices=False)
+    s_full = np.zeros(len(names))
+    s_full[:len(s)] = s
+    vt_full = np.linalg.svd(np.asarray(J, dtype=float), full_matrices=True)[2]
+    widths = [float(2.0 / v) if v > 0 else math.inf for v in s_full]
+    return {"names": list(names), "singular_values": s_full.tolist(), "directions": vt_full.tolist(),
+            "band_width": [None if not math.isfinite(w) else w for w in widths]}
