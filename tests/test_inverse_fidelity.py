@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from r4pin.validation.inverse_fidelity import PARAMETER_SETS, pick_and_place_target, prediction_errors
+from r4pin.validation.inverse_fidelity import PARAMETER_SETS, pick_and_place_target, plate_inertia, prediction_errors
 from r4pin.validation.inverse_runs import (
     SPIRAL_FADE,
     SPIRAL_JOIN,
@@ -58,6 +58,9 @@ def test_scaling_every_inertia_and_every_gain_together_scales_only_the_torques()
         mass_scale=s, inertia_scale=s, kp_scale=s, ki_scale=s, kd_scale=s)))
     np.testing.assert_allclose(heavy[:3], base[:3], rtol=1e-8)
     np.testing.assert_allclose(heavy[3:], s * base[3:], rtol=1e-8)
+    heavier = Realisation(mass_scale=s, inertia_scale=s)
+    for plant in ("closed-loop", "simplified"):  # the plate-space inertia is linear in them too
+        assert math.isclose(plate_inertia(heavier, plant), s * plate_inertia(Realisation(), plant), rel_tol=1e-12)
 
 
 def test_late_spiral_has_exact_derivatives_and_is_the_paper_spiral_after_the_fade():
@@ -101,8 +104,11 @@ def test_realisation_maps_departures_onto_the_plant_and_the_controller():
             Realisation(**bad)
     with pytest.raises(InvalidParameterError):
         r.plant("simplified")
-    with pytest.raises(InvalidParameterError):
-        StudyRun("circle", "pid", "closed-loop")
+    for bad in (("circle", "pid", "closed-loop"), ("spiral", "joint-pid", "closed-loop"), ("spiral", "pid", "rigid")):
+        with pytest.raises(InvalidParameterError):
+            StudyRun(*bad)
+    run = StudyRun("spiral", "dual-space", "closed-loop", r)
+    assert StudyRun.from_dict(run.to_dict()) == run  # plain data, as a sweep engine would ship it
 
 
 def test_jacobian_directions_find_the_combination_the_data_cannot_see():

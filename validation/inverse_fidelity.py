@@ -19,11 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from r4pin import R4Params
+
 from .inverse_runs import SPIRAL_FADE, SPIRAL_JOIN, Realisation, Runner, StudyRun
 from .inverse_search import ParameterSet, SearchConfig, Target, Unknown, maximin, residuals, search
 
 __all__ = ["TOLERANCE", "PARAMETER_SETS", "pid_target", "dual_space_target", "pick_and_place_target",
-           "prediction_errors", "StudyConfig", "FULL", "QUICK", "inverse_part"]
+           "prediction_errors", "plate_inertia", "StudyConfig", "FULL", "QUICK", "inverse_part"]
 
 #: Consistency: every fitted metric within this fraction of its published value (see the report for why)
 TOLERANCE = 0.10
@@ -136,8 +138,9 @@ class StudyConfig:
 
 
 FULL = StudyConfig("spiral", ("A", "B", "C", "A-simplified"),
-                   ((3, SearchConfig(n_initial=32, rounds=4, per_round=16)),
-                    (4, SearchConfig(n_initial=64, rounds=5, per_round=16))), max_predictions=16, shortcut_check=True)
+                   ((3, SearchConfig(n_initial=32, rounds=4, per_round=16, candidates=2**15)),
+                    (4, SearchConfig(n_initial=64, rounds=5, per_round=16, candidates=2**15))), max_predictions=16,
+                   shortcut_check=True)
 QUICK = StudyConfig("spiral-quick", ("A", "A-simplified"),
                     ((3, SearchConfig(n_initial=8, rounds=1, per_round=4, candidates=512)),), max_predictions=2,
                     shortcut_check=False)
@@ -177,6 +180,19 @@ def _predict(pset: ParameterSet, found: dict, config: StudyConfig, targets: dict
             "pick-and-place": {"metrics": pp.tolist(), **_spread(pp, targets["pick-and-place"])},
             "delay": {"metrics": delayed.tolist(), "still_consistent": int(np.sum(worst_delayed <= 1.0)),
                       "of": n, "max_abs_shift": np.max(np.abs(delayed - base), axis=0).tolist()}}
+
+
+def plate_inertia(real: Realisation, plant: str) -> float:
+    """M_xx at home [kg]: the plate-space inertia along X (= along Y, by symmetry) of the realisation's plant,
+    the combination of masses and inertias that the spiral's torque amplitude weighs."""
+    return float(real.plant(plant).mass_matrix(np.asarray(R4Params().home))[0, 0])
+
+
+def _plate_inertias(pset: ParameterSet, found: dict) -> dict:
+    values = np.asarray(found["points"]["values"])
+    at = [plate_inertia(pset.realisation(values[i]), pset.plant) for i in found["consistent"]["indices"]]
+    return {"nominal": plate_inertia(Realisation(), pset.plant), "consistent": at,
+            "best": plate_inertia(pset.realisation(found["best"]["values"]), pset.plant)}
 
 
 def _nominal(plant: str, config: StudyConfig, targets: dict, runner) -> dict:
@@ -223,6 +239,7 @@ def inverse_part(out: Path, quick: bool, progress: bool, paper: dict, workers: i
             pset = PARAMETER_SETS[key]
             found = search(pset, targets["pid"], config.search_for(pset), runner)
             found["predictions"] = _predict(pset, found, config, targets, runner)
+            found["plate_inertia"] = _plate_inertias(pset, found)
             sets[key] = found
             bar.update()
         shortcut = None

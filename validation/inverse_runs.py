@@ -164,8 +164,12 @@ class StudyRun:
     realisation: Realisation = field(default_factory=Realisation)
 
     def __post_init__(self):
-        if self.case not in CASES:
-            raise InvalidParameterError(f"case must be one of {sorted(CASES)}, got {self.case!r}", "case")
+        for name, allowed in (("case", sorted(CASES)), ("controller", ["dual-space", "pid"]),
+                              ("plant", ["closed-loop", "simplified"])):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameterError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}", name)
+        if not isinstance(self.realisation, Realisation):
+            raise InvalidParameterError(f"realisation must be a Realisation, got {self.realisation!r}", "realisation")
 
     def to_dict(self) -> dict:
         return {"case": self.case, "controller": self.controller, "plant": self.plant,

@@ -213,36 +213,48 @@ def _ranges(pset: ParameterSet, unit: np.ndarray) -> dict:
     return {u.name: [float(v[:, j].min()), float(v[:, j].max())] for j, u in enumerate(pset.unknowns)}
 
 
-def _profiles(pset: ParameterSet, predict, target: Target, starts: np.ndarray, steps: int = 16,
-              seed: int = 0) -> dict:
-    """Per unknown, on a grid of ``steps`` + 1 values over its prior (ends included): the surrogate's smallest
-    worst residual max|r̂| over the other unknowns, and the span of grid values where it is ≤ 1 (to one grid
-    step, 1/steps of the prior). At each grid value: the best of 256 Sobol points, ``starts`` and the previous
-    value's optimum over the other unknowns; where that is > 1, polished by L-BFGS-B on the smooth ‖r̂‖₈."""
+def _profiles(pset: ParameterSet, predict, target: Target, starts: np.ndarray, steps: int = 16, seed: int = 0,
+              bisections: int = 6) -> dict:
+    """Per unknown: the surrogate's smallest worst residual max|r̂| over the other unknowns, on ``steps`` + 1
+    values over its prior (ends included) and at each of ``starts`` (the best simulated points), and the
+    interval where it is ≤ 1, its ends bisected ``bisections`` times against the next value outside. At each
+    value: the best of 256 Sobol points and ``starts`` over the other unknowns, then, where that is > 1,
+    L-BFGS-B on the smooth ‖r̂‖₈ from it."""
     d = len(pset.unknowns)
     others = qmc.Sobol(d - 1, scramble=True, seed=seed).random(256)
+
+    def worst_of(points):
+        return np.max(np.abs(residuals(predict(points), target)), axis=1)
+
     out = {}
-    grid = np.linspace(0.0, 1.0, steps + 1)
     for j, u in enumerate(pset.unknowns):
         rest = np.vstack([others, np.delete(starts, j, axis=1)])
-        best = np.empty(len(grid))
-        previous = None  # the last grid value's optimum: a continuation start
-        for g, c in enumerate(grid):
-            pool = rest if previous is None else np.vstack([rest, previous])
-            worst = np.max(np.abs(residuals(predict(np.insert(pool, j, c, axis=1)), target)), axis=1)
-            k = int(np.argmin(worst))
-            best[g] = worst[k]
-            if worst[k] > 1.0:  # polish only where the sample has not settled it
-                fit = minimize(lambda y, c=c, j=j: float(np.sum(residuals(predict(np.insert(y, j, c)), target)
-                                                                ** 8) ** 0.125), pool[k], method="L-BFGS-B",
-                               bounds=[(0.0, 1.0)] * (d - 1), options={"maxiter": 30})
-                best[g] = min(best[g], float(np.max(np.abs(residuals(predict(np.insert(fit.x, j, c)), target)))))
-                previous = fit.x[None, :]
-            else:
-                previous = pool[k][None, :]
+
+        def profile(c, j=j, rest=rest):
+            w = worst_of(np.insert(rest, j, c, axis=1))
+            k = int(np.argmin(w))
+            if w[k] <= 1.0:
+                return float(w[k])
+            fit = minimize(lambda y: float(np.sum(residuals(predict(np.insert(y, j, c)), target) ** 8) ** 0.125),
+                           rest[k], method="L-BFGS-B", bounds=[(0.0, 1.0)] * (d - 1), options={"maxiter": 30})
+            return min(float(w[k]), float(worst_of(np.insert(fit.x, j, c)[None, :])[0]))
+
+        grid = np.linspace(0.0, 1.0, steps + 1)
+        at = np.unique(np.concatenate([grid, starts[:, j]]))
+        best = np.array([profile(c) for c in at])
         inside = np.flatnonzero(best <= 1.0)
-        interval = None if len(inside) == 0 else [float(u.value(grid[inside[0]])), float(u.value(grid[inside[-1]]))]
-        out[u.name] = {"grid": u.value(grid).tolist(), "min_worst_residual": best.tolist(), "interval": interval}
+        interval = None
+        if len(inside):
+            ends = []
+            for edge, step in ((inside[0], -1), (inside[-1], 1)):
+                lo_in, out_ = at[edge], (at[edge + step] if 0 <= edge + step < len(at) else None)
+                if out_ is not None:
+                    for _ in range(bisections):
+                        mid = 0.5 * (lo_in + out_)
+                        lo_in, out_ = (mid, out_) if profile(mid) <= 1.0 else (lo_in, mid)
+                ends.append(float(u.value(lo_in)))
+            interval = sorted(ends)
+        out[u.name] = {"at": u.value(at).tolist(), "min_worst_residual": best.tolist(), "interval": interval}
     return out
 
 

@@ -43,6 +43,10 @@ def render(s: dict, timing: dict) -> str:
         from .capability_markdown import capability_headline
 
         add(f"- {capability_headline(s['capability'])}")
+    if "inverse_fidelity" in s:  # section 7 (issue 20)
+        from .inverse_markdown import inverse_headline
+
+        add(f"- {inverse_headline(s['inverse_fidelity'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -233,6 +237,10 @@ def render(s: dict, timing: dict) -> str:
         L += render_capability(s["capability"], number=4)
     if "identification" in s:  # section 5
         L.extend(_identification(s))
+    if "inverse_fidelity" in s:  # section 7 (issue 20)
+        from .inverse_markdown import render_inverse
+
+        L += render_inverse(s["inverse_fidelity"], number=7, wall_s=timing.get("inverse_fidelity_s"))
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"

@@ -10,6 +10,8 @@ Three parts:
    noise, a one-sample delay and leg geometric errors.
 4. Identification (validation/identification_study.py): the robot's
    parameters recovered from simulated encoder and torque records.
+7. Inverse fidelity (validation/inverse_fidelity.py): which departures of
+   the nominal robot reproduce Table 4's PID row, and what they predict.
 
 Every number of report.md is in summary.json (schema: validation/README.md).
 ``--quick`` runs smaller variants of every part (used by the tests);
@@ -286,6 +288,13 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
     t_ident = time.perf_counter()
     ident = identification_part(out, quick, progress)  # section 4 (r4pin.identification)
     t_ident = time.perf_counter() - t_ident
+    # --- section 7: the inverse fidelity study (issue 20)
+    from .inverse_fidelity import inverse_part
+
+    t_inverse = time.perf_counter()
+    inverse = inverse_part(out, quick, progress, PAPER, workers=workers)
+    t_inverse = time.perf_counter() - t_inverse
+    # ---
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -300,10 +309,12 @@ def generate(out: str | Path = DEFAULT_OUT, quick: bool = False, progress: bool 
                     "identification_cross_validation": ident["figure"]},
         "capability": capability,
         "identification": ident,
+        "inverse_fidelity": inverse,
     }
+    summary["figures"].update(inverse["figures"])
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
-              "total_s": time.perf_counter() - started,
+              "inverse_fidelity_s": t_inverse, "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
