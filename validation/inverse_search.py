@@ -218,10 +218,11 @@ def _profiles(pset: ParameterSet, predict, target: Target, starts: np.ndarray, s
     """Per unknown: the surrogate's smallest worst residual max|r̂| over the other unknowns, on ``steps`` + 1
     values over its prior (ends included) and at each of ``starts`` (the best simulated points), and the
     interval where it is ≤ 1, its ends bisected ``bisections`` times against the next value outside. At each
-    value: the best of 256 Sobol points and ``starts`` over the other unknowns, then, where that is > 1,
-    L-BFGS-B on the smooth ‖r̂‖₈ from it."""
+    value: the best of 256 Sobol points and ``starts`` over the other unknowns, then, while above 1, of clouds
+    of 128 points around the best so far, ±0.1, ±0.03 and ±0.01 of the prior (a shrinking random search)."""
     d = len(pset.unknowns)
-    others = qmc.Sobol(d - 1, scramble=True, seed=seed).random(256)
+    sobol = qmc.Sobol(d - 1, scramble=True, seed=seed)
+    others, cloud = sobol.random(256), 2.0 * sobol.random(128) - 1.0
 
     def worst_of(points):
         return np.max(np.abs(residuals(predict(points), target)), axis=1)
@@ -233,11 +234,16 @@ def _profiles(pset: ParameterSet, predict, target: Target, starts: np.ndarray, s
         def profile(c, j=j, rest=rest):
             w = worst_of(np.insert(rest, j, c, axis=1))
             k = int(np.argmin(w))
-            if w[k] <= 1.0:
-                return float(w[k])
-            fit = minimize(lambda y: float(np.sum(residuals(predict(np.insert(y, j, c)), target) ** 8) ** 0.125),
-                           rest[k], method="L-BFGS-B", bounds=[(0.0, 1.0)] * (d - 1), options={"maxiter": 30})
-            return min(float(w[k]), float(worst_of(np.insert(fit.x, j, c)[None, :])[0]))
+            best, at = float(w[k]), rest[k]
+            for radius in (0.1, 0.03, 0.01):
+                if best <= 1.0:
+                    break
+                trial = np.clip(at + radius * cloud, 0.0, 1.0)
+                w = worst_of(np.insert(trial, j, c, axis=1))
+                k = int(np.argmin(w))
+                if w[k] < best:
+                    best, at = float(w[k]), trial[k]
+            return best
 
         grid = np.linspace(0.0, 1.0, steps + 1)
         at = np.unique(np.concatenate([grid, starts[:, j]]))
