@@ -114,7 +114,8 @@ def _spread(metrics: np.ndarray, target: Target) -> dict:
     return {"min": metrics.min(axis=0).tolist(), "median": np.median(metrics, axis=0).tolist(),
             "max": metrics.max(axis=0).tolist(), "error_min": e.min(axis=0).tolist(),
             "error_median": np.median(e, axis=0).tolist(), "error_max": e.max(axis=0).tolist(),
-            "all_within": int(np.sum(np.all(np.abs(e) <= 1.0, axis=1))), "points": int(len(metrics))}
+            "all_within": int(np.sum(np.all(np.abs(e) <= 1.0, axis=1))),
+            "within_by_metric": np.sum(np.abs(e) <= 1.0, axis=0).tolist(), "points": int(len(metrics))}
 
 
 @dataclass(frozen=True)

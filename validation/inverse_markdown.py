@@ -42,8 +42,10 @@ def inverse_headline(d: dict) -> str:
     pub = d["published"]["dual-space"]["values"]
     nom = d["nominal"][first["parameter_set"]["plant"]]["dual-space"]
     if not found:
-        return ("Inverse fidelity (section 7): no simulated departure inside the priors reproduces Table 4's Cartesian "
-                "PID row within tolerance.")
+        n = sum(len(f["points"]["values"]) for f in sets.values())
+        best = min(max(abs(r) for r in f["best"]["residuals"]) for f in sets.values())
+        return (f"Inverse fidelity (section 7): none of the {n} simulated departures reproduces Table 4's Cartesian "
+                f"PID row within tolerance (the best: max|r| = {best:.2f}).")
     inertia = [f"×{_span(p[2], p[3])} ({k})" for k, f in sets.items() if (p := _inertia_span(f))]
     return (f"Inverse fidelity (section 7): Table 4's Cartesian PID row is reproduced only with feedback gains "
             f"{', '.join(found)} of Table 3's and a plate-space inertia {', '.join(inertia)} the nominal robot's; "
@@ -232,7 +234,7 @@ def _prediction_table(d: dict, case: str, names: list[str]) -> list[str]:
     sets = d["sets"]
     pub = d["published"][case]
     head = "| metric | published | " + " | ".join([f"nominal, {p}" for p in d["nominal"]] + [
-        f"set {k}: median [min, max]" for k in sets]) + " |"
+        f"set {k}: median [min, max] (within tolerance)" for k in sets]) + " |"
     L = [head, "|" + "---|" * (2 + len(d["nominal"]) + len(sets))]
     for i, name in enumerate(names):
         shown = pub["values"][i] if i < len(pub["values"]) else None
@@ -241,7 +243,8 @@ def _prediction_table(d: dict, case: str, names: list[str]) -> list[str]:
         cells = [_n(n[case][i]) for n in d["nominal"].values()]
         for f in sets.values():
             p = f["predictions"][case]
-            cells.append(f"{_n(p['median'][i])} {_span(p['min'][i], p['max'][i])}")
+            within = f" ({p['within_by_metric'][i]}/{p['points']})" if i < len(p["within_by_metric"]) else ""
+            cells.append(f"{_n(p['median'][i])} {_span(p['min'][i], p['max'][i])}{within}")
         L.append(f"| {name} | {'—' if shown is None else shown} | " + " | ".join(cells) + " |")
     row = ["points predicting every published number within tolerance", ""]
     row += ["—"] * len(d["nominal"])
@@ -264,7 +267,7 @@ def _predictions(d: dict, number: int) -> list[str]:
              "is consistent), the paper's dual-space controller (Table 3 with the point's realised gains, Kffc 0.33, "
              "Kffa 0.012) on the point's robot, along the spiral and along the 40 G pick-and-place. Errors are "
              "counted in tolerances (10 % of each published number); the stop-point number is a bound, so only an "
-             "excess counts.")
+             "excess counts. The Z comparison inherits the spec's assumed Z profile of the pick-and-place (section 2).")
     L.append("")
     L.append("Table 4, dual-space row (X axis, paper's window):")
     L.append("")
@@ -288,7 +291,8 @@ def _predictions(d: dict, number: int) -> list[str]:
 def _robustness(d: dict, number: int) -> list[str]:
     L = [f"### {number}.5 Robustness to the choice of unknowns; the one-sample delay", ""]
     gains = [f"×{_span(*g)} (set {k})" for k in d["sets"] if (g := _gains_span(d, k))]
-    inertia = [f"×{_span(p[2], p[3])} (set {k})" for k, f in d["sets"].items() if (p := _inertia_span(f))]
+    inertia = [f"{_span(p[0], p[1], 3)} kg, ×{_span(p[2], p[3])} (set {k})" for k, f in d["sets"].items()
+               if (p := _inertia_span(f))]
     if gains:
         L.append(f"Across the parameter sets, the realised proportional gain is {', '.join(gains)} Table 3's, and "
                  f"the plate-space inertia at home {', '.join(inertia)} the nominal robot's on the same plant. "
@@ -318,8 +322,29 @@ def _classes(d: dict) -> dict:
     return out
 
 
+def _verdict(d: dict, case: str, names: list[str]) -> str:
+    """Per set, the published numbers half or more of its prediction points get within tolerance; the same for
+    the nominal robot on each plant."""
+    k = len(d["published"][case]["values"])
+    parts = []
+    for key, f in d["sets"].items():
+        p = f["predictions"][case]
+        ok = [names[i] for i in range(k) if 2 * p["within_by_metric"][i] >= p["points"]]
+        parts.append(f"set {key}: {', '.join(ok) or 'none'}")
+    for plant, n in d["nominal"].items():
+        ok = [names[i] for i in range(k) if abs(n[case + "_errors"][i]) <= 1.0]
+        parts.append(f"nominal robot, {plant}: {', '.join(ok) or 'none'}")
+    return "; ".join(parts)
+
+
 def _meaning(d: dict, number: int) -> list[str]:
     c = _classes(d)
+    short = ["X error min", "X error max", "X RMSE", "torque min", "torque max"]
+    short_pp = ["X–Y error min", "X–Y error max", "Z error min", "Z error max", "stop-point error"]
+    found = [f for f in d["sets"].values() if f["consistent"]["count"]]
+    verdict = [] if not found else [
+        "- Out of sample, the published numbers predicted within tolerance at half or more of a set's points. "
+        f"Dual-space row: {_verdict(d, 'dual-space', short)}. Table 5: {_verdict(d, 'pick-and-place', short_pp)}."]
     listed = "; ".join(f"{k}: {', '.join(v)}" for k, v in c.items() if v) or "no profile reaches consistency"
     return [f"### {number}.6 What this means and what it does not", "",
             "- It is a hypothesis: among the departures tried, these are the ones the published PID numbers allow. "
@@ -330,6 +355,6 @@ def _meaning(d: dict, number: int) -> list[str]:
             "unknowns are identified (the Jacobian's singular values above). By the share of its prior the profile "
             f"leaves consistent (pinned ≤ 25 %, open ≥ 90 %): {listed}.",
             "- The predictions test the hypothesis out of sample: where they miss (the tables above), the fitted "
-            "robot is not the real one either, and the miss says what the unknowns lack.",
+            "robot is not the real one either, and the miss says what the unknowns lack.", *verdict,
             "- The forward report (sections 1–5) keeps the spec's nominal robot; nothing here feeds back into it.",
             ""]
