@@ -14,7 +14,7 @@ from r4pin.validation.inverse_runs import (
     StudyRun,
     run_metrics,
 )
-from r4pin.validation.inverse_search import SearchConfig, Target, jacobian_directions, residuals, search
+from r4pin.validation.inverse_search import SearchConfig, Target, Unknown, jacobian_directions, residuals, search
 from r4pin.validation.report import PAPER
 
 from r4pin import PAPER_ITOT, R4Params, Spiral
@@ -109,6 +109,23 @@ def test_realisation_maps_departures_onto_the_plant_and_the_controller():
             StudyRun(*bad)
     run = StudyRun("spiral", "dual-space", "closed-loop", r)
     assert StudyRun.from_dict(run.to_dict()) == run  # plain data, as a sweep engine would ship it
+
+
+def test_study_descriptions_refuse_bad_input():
+    for bad in ({"fields": ("plate_mass",)}, {"low": 2.0, "high": 1.0}, {"low": 0.0, "log": True}, {"fields": ()}):
+        args = {"name": "x", "fields": ("mass_scale",), "low": 0.5, "high": 2.0, "log": False, "nominal": 1.0,
+                "unit": "", "why": ""} | bad
+        with pytest.raises(InvalidParameterError):
+            Unknown(**args)
+    with pytest.raises(InvalidParameterError):
+        Target("spiral", "pid", (1.0, 2.0), (0.1,))
+    with pytest.raises(InvalidParameterError):
+        Target("spiral", "pid", (1.0,), (0.0,))
+    for bad in ({"n_initial": 0}, {"rounds": -1}, {"margin": 0.0}, {"step": 0.9}, {"per_round": 2.5}):
+        with pytest.raises(InvalidParameterError):
+            SearchConfig(**bad)
+    with pytest.raises(InvalidParameterError):  # fewer initial points than the surrogate's linear tail needs
+        search(PARAMETER_SETS["A"], Target("spiral", "pid", (1.0,) * 5, (0.1,) * 5), SearchConfig(n_initial=4), None)
 
 
 def test_jacobian_directions_find_the_combination_the_data_cannot_see():

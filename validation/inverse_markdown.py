@@ -112,7 +112,8 @@ def render_inverse(d: dict, number: int = 7, wall_s: float | None = None) -> lis
         "points count as consistent. The best point minimises Σr² on the surrogate (L-BFGS-B), then is simulated; "
         "there a central-difference Jacobian of r (step "
         f"{next(iter(s0.values()))['step']} of each prior range) gives the identifiable combinations. Profiles: for "
-        "each unknown on 17 values over its prior, the surrogate's smallest max|r| over the other unknowns.")
+        "each unknown on 17 values over its prior (and at the best points' values), the surrogate's smallest max|r| "
+        "over the other unknowns (a shrinking random search), the consistent interval's ends bisected six times.")
     add("")
     j = d["join"]
     sc = d.get("shortcut")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -45,6 +46,16 @@ class Unknown:
     nominal: float
     unit: str
     why: str
+
+    def __post_init__(self):
+        known = {f.name for f in dataclass_fields(Realisation)} - {"delay"}
+        if not self.fields or not set(self.fields) <= known:
+            raise InvalidParameterError(f"unknown {self.name!r}: fields must be among {sorted(known)}, got "
+                                        f"{self.fields!r}", "fields")
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high) or (
+                self.log and self.low <= 0):
+            raise InvalidParameterError(f"unknown {self.name!r}: prior [{self.low}, {self.high}] must be finite with "
+                                        "low < high (low > 0 if log-uniform)", "low")
 
     def value(self, u):
         """Prior value(s) at unit coordinate(s) u ∈ [0, 1]."""
@@ -79,9 +90,6 @@ class ParameterSet:
         changes = {f: float(v) for u, v in zip(self.unknowns, values, strict=True) for f in u.fields}
         return (base or Realisation()).replace(**changes)
 
-    def nominal_unit(self) -> np.ndarray:
-        return np.array([float(np.clip(u.unit_of(u.nominal), 0.0, 1.0)) for u in self.unknowns])
-
     def to_dict(self) -> dict:
         return {"key": self.key, "title": self.title, "plant": self.plant,
                 "unknowns": [asdict(u) | {"fields": list(u.fields)} for u in self.unknowns]}
@@ -95,6 +103,12 @@ class Target:
     controller: str
     values: tuple[float, ...]
     tolerance: tuple[float, ...]
+
+    def __post_init__(self):
+        if len(self.values) != len(self.tolerance) or not all(math.isfinite(v) for v in self.values) or not all(
+                math.isfinite(t) and t > 0 for t in self.tolerance):
+            raise InvalidParameterError(f"target: values {self.values} and tolerances {self.tolerance} must be finite, "
+                                        "as many, the tolerances > 0", "tolerance")
 
 
 def residuals(metrics, target: Target) -> np.ndarray:
@@ -113,6 +127,17 @@ class SearchConfig:
     margin: float = 1.2  # a round simulates candidates the surrogate puts within margin × tolerance
     step: float = 0.03  # finite-difference step of the Jacobian, in unit (prior) coordinates
     seed: int = 20
+
+    def __post_init__(self):
+        for name in ("n_initial", "rounds", "per_round", "candidates", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name in ("rounds", "seed") else 1):
+                raise InvalidParameterError(f"{name} must be a whole number >= {0 if name in ('rounds', 'seed') else 1}"
+                                            f", got {v!r}", name)
+        for name, hi in (("margin", math.inf), ("step", 0.5)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 < v <= hi):
+                raise InvalidParameterError(f"{name} must be a number in (0, {hi}], got {v!r}", name)
 
 
 def _surrogate(unit, metrics, target: Target):
