@@ -1,6 +1,6 @@
 """``r4pin report``: the validation report (report.md, PNG figures, summary.json).
 
-Three parts:
+Nine sections:
 
 1. Model fidelity: the paper's simplified model (Itot 0.012 and 0.0093)
    against the closed-loop model (mass matrix, forward and inverse dynamics,
@@ -8,13 +8,19 @@ Three parts:
 2. Paper reproduction: Tables 4 and 5 beside simulation on both plants.
 3. Robustness: the dual-space-vs-PID improvement under encoder quantisation,
    noise, a one-sample delay and leg geometric errors.
-4. Identification (validation/identification_study.py): the robot's
-   parameters recovered from simulated encoder and torque records.
-6. The fastest cycle (validation/timing_study.py): time-optimal cycles under
-   the torque limits, four motors and three, and their tracking.
-
 4. The MuJoCo cross-check (:mod:`r4pin.validation.mujoco_crosscheck`), when
    MuJoCo is installed (the ``mujoco`` extra); the report says so otherwise.
+5. What the fourth motor buys (validation/capability_study.py,
+   failure_study.py): acceleration capability, torque distribution, internal
+   loads, a motor failing during the cycle.
+6. Identification (validation/identification_study.py): the robot's
+   parameters recovered from simulated encoder and torque records.
+7. The fastest cycle (validation/timing_study.py): time-optimal cycles under
+   the torque limits, four motors and three, and their tracking.
+8. Studies (validation/study_section.py): the shipped studies on Dask
+   (Monte-Carlo robustness, a gain map, the fidelity headline's sensitivity).
+9. Inverse fidelity (validation/inverse_fidelity.py): which departures of
+   the nominal robot reproduce Table 4's PID row, and what they predict.
 
 Every number of report.md is in summary.json (schema: validation/README.md).
 ``--quick`` runs smaller variants of every part (used by the tests);
@@ -340,6 +346,13 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
             figs.update({f"study_{Path(f).stem.removeprefix('study_')}": f for f in st.get("figures", [])})
     t_studies = time.perf_counter() - t_studies
 
+    # --- section 9: the inverse fidelity study (issue 20)
+    from .inverse_fidelity import inverse_part
+
+    t_inverse = time.perf_counter()
+    inverse = inverse_part(out, quick, progress, PAPER, workers=workers)
+    t_inverse = time.perf_counter() - t_inverse
+    # ---
     summary = {
         "schema": SCHEMA_VERSION,
         "quick": quick,
@@ -358,12 +371,15 @@ def generate(out: str | Path, quick: bool = False, progress: bool = True, worker
         "mujoco": {k: v for k, v in mj.items() if k != "version"},
         "studies": study_summary,
         "timing": cycle_timing,  # section 7
+        "inverse_fidelity": inverse,  # section 9
     }
+    summary["figures"].update(inverse["figures"])
     if mj.get("version"):
         summary["versions"]["mujoco"] = mj["version"]
     summary = _round(summary)
     timing = {"fidelity_s": t_fid, "simulations_s": t_sim, "capability_s": t_cap, "identification_s": t_ident,
-              "mujoco_s": t_mj, "studies_s": t_studies, "timing_s": t_cycle, "total_s": time.perf_counter() - started,
+              "mujoco_s": t_mj, "studies_s": t_studies, "timing_s": t_cycle,
+              "inverse_fidelity_s": t_inverse, "total_s": time.perf_counter() - started,
               "runs": {k: v[2] for k, v in done.items()}, "machine": platform.machine(), "workers": workers}
     from .markdown import render
 
