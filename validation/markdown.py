@@ -47,6 +47,10 @@ def render(s: dict, timing: dict) -> str:
         from .timing_markdown import timing_headline
 
         add(f"- {timing_headline(s['timing'])}")
+    if "inverse_fidelity" in s:  # section 9
+        from .inverse_markdown import inverse_headline
+
+        add(f"- {inverse_headline(s['inverse_fidelity'])}")
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
@@ -256,6 +260,10 @@ def render(s: dict, timing: dict) -> str:
         from .study_section import render as render_studies
 
         L += render_studies(s)
+    if "inverse_fidelity" in s:  # section 9
+        from .inverse_markdown import render_inverse
+
+        L += render_inverse(s["inverse_fidelity"], number=9, wall_s=timing.get("inverse_fidelity_s"))
     add("## Reproducing")
     add("")
     add(f"`r4pin report{' --quick' if quick else ''}` regenerates this folder; `r4pin report --check"
