@@ -18,7 +18,6 @@ whole 10.7 s run (``spiral-full``) at several points.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -211,13 +210,20 @@ class Runner:
 
     def __enter__(self) -> Runner:
         if self.workers > 1:
+            from .runs import worker_pool
+
             os.environ.setdefault("OMP_NUM_THREADS", "1")
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+            self._pool = worker_pool(self.workers)  # its workers die with this process
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind, *exc) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            if kind is None:
+                self._pool.shutdown()
+            else:  # an error, Ctrl+C, SIGTERM: stop the workers now
+                from .runs import stop_pool
+
+                stop_pool(self._pool)
             self._pool = None
 
     def __call__(self, runs: list[StudyRun]) -> list[np.ndarray]:

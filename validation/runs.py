@@ -24,7 +24,7 @@ from r4pin.study import CASES as LIBRARY_CASES
 from r4pin.study import RunConfig
 from r4pin.study import build as build_config
 
-__all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all"]
+__all__ = ["RunSpec", "CASES", "make_trajectory", "run_one", "run_all", "worker_pool", "stop_pool"]
 
 #: Case studies (the library's, r4pin.study.CASES): default duration [s] and analysis window [s].
 CASES = {name: {"window": case.window, "duration": case.duration} for name, case in LIBRARY_CASES.items()}
@@ -180,6 +180,17 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool whose workers die with this process (kill -9 included; see :func:`_die_with_parent`).
+    Stop it with :func:`stop_pool` on an error or an interrupt, ``shutdown()`` otherwise."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent, initargs=(os.getpid(),))
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: pending runs cancelled, running workers killed."""
+    _stop(pool)
+
+
 def _stop(pool: ProcessPoolExecutor) -> None:
     """Stop a pool now: pending runs cancelled, running workers killed (their files are in the report's
     temporary folder, removed with it)."""
@@ -206,7 +217,7 @@ def run_all(specs: list[RunSpec], out_dir: Path | None, workers: int = 2, progre
             bar.update()
     else:
         # the workers die with this process (kill -9 included) and are stopped on Ctrl+C or any error
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent, initargs=(os.getpid(),))
+        pool = worker_pool(workers)
         try:
             futures = [pool.submit(_worker, (spec, None if out_dir is None else str(out_dir))) for spec in order]
             for fut in as_completed(futures):
