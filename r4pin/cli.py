@@ -224,6 +224,32 @@ def _check_simulate(args: argparse.Namespace) -> None:
     args.out = str(check_output_path(args.out, "--out"))
 
 
+class _StageBar:
+    """A progress bar per stage of a run (simulate's ``progress`` with a ``stage`` method): the check of the
+    reference, the run, the save."""
+
+    UNITS = {"check": "sample", "run": "sample", "save": "B"}
+
+    def __init__(self, desc: str):
+        self.desc, self.bar = desc, None
+
+    def stage(self, name: str, total: int) -> None:
+        from tqdm import tqdm
+
+        self.close()
+        self.bar = tqdm(total=total, unit=self.UNITS.get(name, "it"), unit_scale=True, file=sys.stderr,
+                        desc=f"{self.desc}: {name}")
+
+    def __call__(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import time
 
@@ -233,39 +259,44 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     _check_simulate(args)
     params, trajectory, controller, plant = _setup(args, args.controller, args.plant)
-    duration = trajectory.duration if args.duration is None else args.duration
     bar = None
     if not args.quiet and sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=int(round(duration / controller.sample_time)) + 1, unit="sample", unit_scale=True,
-                   desc=f"{args.case} {args.controller}", file=sys.stderr)
+        bar = _StageBar(f"{args.case} {args.controller}")
     start = time.perf_counter()
     try:
         result = simulate(trajectory, controller, plant, duration=args.duration, substeps=args.substeps,
                           quantization=args.quantization, noise=args.noise, delay=args.delay, seed=args.seed,
-                          record_every=args.record_every, out=args.out if args.stream else None,
-                          progress=None if bar is None else bar.update)
+                          record_every=args.record_every, out=args.out if args.stream else None, progress=bar)
     except SimulationDivergedError as exc:
-        if exc.result is not None:
-            path, _ = _write_result(exc.result.save, args.out, "simulate")
-            rows = len(exc.result)
+        partial = exc.result
+        if partial is not None:
+            path, _ = _write_result(lambda p: partial.save(p, progress=bar), args.out, "simulate")
+            rows = len(partial)
         else:  # streamed: the partial result is already in its file
             from .results import SimulationResult
 
             path, rows = exc.path, len(SimulationResult.load(exc.path))
-        print(f"r4pin simulate: error: {exc}\n(the partial result, {rows} samples, is in {path})", file=sys.stderr)
-        return 1
-    finally:
         if bar is not None:
             bar.close()
+        print(f"r4pin simulate: error: {exc}\n(the partial result, {rows} samples, is in {path})", file=sys.stderr)
+        return 1
+    except BaseException:
+        if bar is not None:
+            bar.close()
+        raise
+    if bar is not None and args.stream:
+        bar.close()
     wall = time.perf_counter() - start
     if args.stream:
         from .results import SimulationResult
 
         path, result, lost = result, SimulationResult.load(result), None
     else:
-        path, lost = _write_result(result.save, args.out, "simulate")
+        try:
+            path, lost = _write_result(lambda p: result.save(p, progress=bar), args.out, "simulate")
+        finally:
+            if bar is not None:
+                bar.close()
     if args.window is not None:
         window = tuple(args.window)
     elif args.case == "spiral" and result.t[-1] >= PAPER_SPIRAL_WINDOW[1]:

@@ -135,3 +135,20 @@ def test_streamed_and_decimated_runs_from_the_command_line(tmp_path, capsys):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
         assert np.array_equal(getattr(a, name)[::7], getattr(c, name)), name
     assert c.metadata.options.record_every == 7
+
+
+def test_the_progress_bar_covers_the_check_the_run_and_the_save(tmp_path, capsys):
+    from r4pin.cli import _StageBar
+
+    for stream in (False, True):
+        bar = _StageBar("run")
+        result = r4pin.simulate(r4pin.PickAndPlace.paper(), r4pin.DualSpace(r4pin.R4Params()),
+                                r4pin.SimplifiedModel(r4pin.R4Params()), duration=0.05, progress=bar,
+                                out=tmp_path / "s.npz" if stream else None)
+        if not stream:
+            result.save(tmp_path / "m.npz", progress=bar)
+        bar.close()
+        err = capsys.readouterr().err
+        assert [s for s in ("run: check", "run: run", "run: save") if s in err] == ["run: check", "run: run",
+                                                                                   "run: save"], err
+        assert "501/501" in err and f"{501 * 144 / 1e3:.1f}k/{501 * 144 / 1e3:.1f}k" in err, err
