@@ -603,11 +603,11 @@ def _add_cycle(sub) -> None:
                  "controllers (r4pin.timing).",
                  ["r4pin cycle", "r4pin cycle --path adept --failed 0",
                   "r4pin cycle --path waypoints --points 0,0,-0.55 0.1,0,-0.5 0.2,0,-0.55"], _cmd_cycle)
-    p.add_argument("--path", choices=("paper", "adept", "waypoints"), default="adept", help="the cycle (adept)")
+    p.add_argument("--path", choices=("paper", "adept", "waypoints"), default="adept", help="the cycle")
     p.add_argument("--points", nargs="+", metavar="X,Y,Z", help="waypoints [m] for --path waypoints")
     p.add_argument("--blend", type=_number(0.0), default=0.0125, help="adept corner radius [m]")
     p.add_argument("--model", choices=("simplified", "closed-loop"), default="closed-loop", help="dynamics")
-    p.add_argument("--split", choices=("exact", "2-norm"), default="exact", help="torque split assumed (exact)")
+    p.add_argument("--split", choices=("exact", "2-norm"), default="exact", help="torque split assumed")
     p.add_argument("--failed", type=int, choices=range(4), help="a failed (free-swinging) motor")
     p.add_argument("--limit", type=float, help="torque bound of every motor [N·m] (default: 127)")
     p.add_argument("--motor-speed", type=_number(0.0, strict=True), help="motor speed limit [rad/s] (default: none)")

@@ -197,6 +197,11 @@ def test_shipped_studies_load_and_are_large_enough():
                                                "plant.itot": "table2"})
     assert len(quick.runs()) == 4
     assert len(studies["gain-map"].with_changes(grids={"controller.kp": [8000.0]}).runs()) == 25
+    # a changed study's description says what changed (the shipped text says "closed-loop plant", 1000 draws)
+    assert quick.description.startswith(mc.description.rstrip())
+    tail = quick.description[len(mc.description.rstrip()):]
+    assert all(s in tail for s in ("2 draws instead of 1000", "plant.kind = 'simplified'", "duration = its default"))
+    assert mc.with_changes().description == mc.description and mc.with_changes().fingerprint == mc.fingerprint
 
 
 def test_store_refuses_another_study_a_second_writer_and_foreign_folders(tmp_path):

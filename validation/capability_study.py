@@ -1,4 +1,4 @@
-"""Report section 4: what the fourth motor buys (GitHub issue 15).
+"""Report section 5: what the fourth motor buys (GitHub issue 15).
 
 Acceleration capability at home and over the workspace for both models (4 motors, each
 single failure, the 2-norm split), checked on the closed-loop plant; the torque
@@ -189,7 +189,7 @@ def _internal_loads(params, durations: dict, progress: bool) -> tuple[dict, dict
 
 
 def capability_part(out: Path, quick: bool, progress: bool = False) -> dict:
-    """Numbers (JSON-able dict) and figures of section 4, figures written into ``out``."""
+    """Numbers (JSON-able dict) and figures of section 5, figures written into ``out``."""
     out = Path(out)
     params = r4pin.R4Params()
     models = _models(params)

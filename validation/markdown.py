@@ -496,19 +496,24 @@ def _identification(s) -> list[str]:
                 f"motor friction b = {', '.join(f'{v:g}' for v in fr['viscous'])} N·m·s/rad and τ_c = "
                 f"{', '.join(f'{v:g}' for v in fr['coulomb'])} N·m (tanh, ω_c = {fr['coulomb_velocity']:g} rad/s)")
     quant = cfg["quantization"]
+    kappa = f"κ of the {ex['design_form']} regressor {ex['initial_condition_number']:.3g}"
+    if ex["condition_number"] < 0.99 * ex["initial_condition_number"]:
+        design = f"whose coefficients minimise the condition number ({kappa} → {ex['condition_number']:.3g})"
+    else:  # say so: SLSQP stopped without improving on its seeded start (or left the workspace and was undone)
+        design = (f"with seeded coefficients: the optimiser (SLSQP, {ex['iterations']} iterations"
+                  f"{'' if ex['success'] else ', not converged'}) did not improve on them ({kappa})")
     add("The \"real robot\" is the closed-loop plant (rod forearms, gravity) with "
         f"{friction}, driven by dual-space (Table 3, Kffa 0.012) along a Fourier excitation of {ex['duration']:g} s "
         f"({cfg['harmonics']} harmonics of {cfg['frequency']:g} Hz, at rest at both ends, inside the workspace "
-        f"cylinder; peak {ex['peak_speed']:.2f} m/s, {ex['peak_acceleration'] / 9.81:.1f} G) whose coefficients "
-        f"minimise the condition number of the {ex['design_form']} regressor: κ {ex['initial_condition_number']:.1f} "
-        f"→ {ex['condition_number']:.1f}. Recorded as a controller records it: encoder readings "
+        f"cylinder; peak {ex['peak_speed']:.2f} m/s, {ex['peak_acceleration'] / 9.81:.1f} G) {design}. "
+        "Recorded as a controller records it: encoder readings "
         f"({'ideal' if quant is None else f'{quant} counts a turn'}) and commanded torques plus Gaussian noise of "
         f"{cfg['torque_noise']:g} N·m, at 10 kHz. Processing: forward kinematics of the readings, zero-phase "
         f"Butterworth (order {proc['order']}, {proc['cutoff']:g} Hz) of positions and torques, central differences, "
         f"decimation by {proc['decimation']}, {proc['edge']:g} s dropped at each end. Only Jmᵀ·τ (three equations a "
         "sample) carries dynamics. Form (a) is the paper's Mtot·(ẍ − g⃗) + Itot·Jmᵀ·q̈ − Ga·Jmᵀ·cos q (+ friction); "
         "form (b) the closed-loop model's bodies through Pinocchio's joint-torque regressor projected on the plate "
-        f"coordinates: {base['rank']} base parameters of {base['parameters']} (QR with column pivoting, κ "
+        f"coordinates: {base['rank']} base parameters of {base['parameters']} (QR in the columns' own order, κ "
         f"{base['condition_number_random_states']:.0f} over random states).")
     add("")
     add("### 6.1 Form (a): Mtot, Itot, gravity, friction")

@@ -8,7 +8,8 @@ Jmᵀ·τ = Y(x, ẋ, ẍ)·θ:
 - :mod:`.regressors`: form (a), the paper's (Mtot, Itot) with gravity, and
   form (b), the closed-loop model's body parameters through Pinocchio's
   joint-torque regressor; motor friction columns for both;
-- :mod:`.estimation`: base parameters (QR with column pivoting) and IDIM-WLS;
+- :mod:`.estimation`: base parameters (QR in the columns' own order, no pivoting:
+  the same choice on any machine) and IDIM-WLS;
 - :mod:`.excitation`: Fourier excitation trajectories, optimised for the
   regressor's condition number inside the workspace;
 - :mod:`.experiment`, :mod:`.processing`: simulated experiments recorded as

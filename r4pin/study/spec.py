@@ -151,7 +151,15 @@ class Study:
             if k is None:
                 fail(f"grid.{name}", f"no grid dimension of that name: {[g.label for g in grid]}")
             grid[k] = dataclasses.replace(grid[k], values=tuple(values))
-        return dataclasses.replace(self, base=base, grid=tuple(grid), draws=self.draws if draws is None else draws)
+        changes = [f"{draws} draws instead of {self.draws}"] if draws is not None and draws != self.draws else []
+        changes += [f"{path} = {'its default' if value is None else repr(value)}"
+                    for path, value in (settings or {}).items()]
+        changes += [f"{name} over {list(values)!r}" for name, values in (grids or {}).items()]
+        description = self.description
+        if changes:  # the description must not claim what the changed study no longer does
+            description = f"{description.rstrip()}\n\nChanged from the above: {'; '.join(changes)}."
+        return dataclasses.replace(self, base=base, grid=tuple(grid), description=description,
+                                   draws=self.draws if draws is None else draws)
 
     # ---------------------------------------------------------------- plain data
     def to_dict(self) -> dict:
