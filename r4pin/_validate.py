@@ -1,43 +1,210 @@
-"""Argument checks shared by the public functions (private module)."""
+"""One set of type rules for every public entry of r4pin (private module).
+
+- A **number** is any real scalar: ``int``, ``float``, a NumPy integer or
+  floating scalar, a 0-d real array, any ``numbers.Real``; never ``bool``,
+  ``str``, ``complex`` or ``None``. Finite unless said otherwise.
+- A **whole number** is a number with an integral value (3 and 3.0, not 3.5).
+- An **array** is any array-like of real numbers of the right shape: lists,
+  tuples (nested), NumPy arrays of an integer or floating dtype; never a
+  string, booleans, complex numbers or ragged nesting. Finite unless said
+  otherwise.
+- A **robot** is an :class:`r4pin.R4Params`.
+
+Every check raises a typed :class:`r4pin.R4Error` (InvalidInputError for a
+call's arguments by default, InvalidParameterError for parameters) whose
+message names the argument, the value (abbreviated) and what is allowed.
+"""
 
 from __future__ import annotations
 
+import math
+import numbers
+import os
+
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import InvalidInputError, InvalidParameterError
+
+_REAL_KINDS = "fiu"
+_WIDTH = 70  # characters of a value shown in a message
+
+
+def describe(value, width: int = _WIDTH) -> str:
+    """``repr(value)`` cut to about ``width`` characters (never raises)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
+        return f"{'-' if value < 0 else ''}an integer of {value.bit_length()} bits"
+    if isinstance(value, np.ndarray) and value.size > 8:
+        return f"an array of shape {value.shape} and dtype {value.dtype}"
+    try:
+        text = repr(value)
+    except Exception:  # a broken __repr__, an integer too long to print
+        text = f"<{type(value).__name__}>"
+    text = " ".join(text.split())
+    return text if len(text) <= width else text[:width - 1] + "…"
+
+
+def fail(error: type, name: str, message: str):
+    """Raise ``error`` (an R4Error class) with ``message``; InvalidParameterError also gets ``field=name``."""
+    if issubclass(error, InvalidParameterError):
+        raise error(message, name)
+    raise error(message)
+
+
+def _bounds_text(low, high, low_open: bool, high_open: bool) -> str:
+    if low is not None and high is not None:
+        return f" in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    if low is not None:
+        return f" {'>' if low_open else '>='} {low:g}"
+    if high is not None:
+        return f" {'<' if high_open else '<='} {high:g}"
+    return ""
+
+
+def scalar(value) -> float | None:
+    """The float of a real scalar (±inf for an integer too large for a float), or None if not one."""
+    if isinstance(value, (bool, np.bool_)):
+        return None
+    if isinstance(value, np.ndarray):
+        if value.ndim != 0 or value.dtype.kind not in _REAL_KINDS:
+            return None
+        value = value[()]
+    if not isinstance(value, numbers.Real):
+        return None
+    try:
+        with np.errstate(over="ignore"):
+            return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+    except (TypeError, ValueError):
+        return None
+
+
+def real(value, name: str, *, low=None, high=None, low_open: bool = False, high_open: bool = False,
+         finite: bool = True, unit: str = "", error: type = InvalidInputError) -> float:
+    """``value`` as a float: a real scalar (see the module docstring), finite unless ``finite`` is False,
+    within [low, high] (ends excluded with ``low_open`` / ``high_open``)."""
+    v = scalar(value)
+    allowed = f"a {'finite ' if finite else ''}number{_bounds_text(low, high, low_open, high_open)}"
+    allowed += f" [{unit}]" if unit else ""
+    if v is None or (finite and not math.isfinite(v)) or math.isnan(v):
+        fail(error, name, f"{name} must be {allowed}, got {describe(value)}")
+    if (low is not None and (v < low or (low_open and v == low))) or (
+            high is not None and (v > high or (high_open and v == high))):
+        fail(error, name, f"{name} must be {allowed}, got {describe(value)}")
+    return v
+
+
+def whole(value, name: str, *, low=None, high=None, error: type = InvalidInputError) -> int:
+    """``value`` as an int: a real scalar with an integral value, within [low, high]."""
+    v = scalar(value)
+    allowed = f"a whole number{_bounds_text(low, high, False, False)}"
+    if v is None or not math.isfinite(v) or v != math.floor(v):
+        fail(error, name, f"{name} must be {allowed}, got {describe(value)}")
+    n = int(value) if isinstance(value, numbers.Integral) else int(v)
+    if (low is not None and n < low) or (high is not None and n > high):
+        fail(error, name, f"{name} must be {allowed}, got {describe(value)}")
+    return n
+
+
+def flag(value, name: str, *, error: type = InvalidInputError) -> bool:
+    """``value`` as a bool: True or False (NumPy's included), nothing else."""
+    if not isinstance(value, (bool, np.bool_)):
+        fail(error, name, f"{name} must be True or False, got {describe(value)}")
+    return bool(value)
+
+
+def choice(value, name: str, allowed, *, error: type = InvalidInputError):
+    """``value`` if it is one of ``allowed`` (compared with ==, of the same type), else a typed error."""
+    for a in allowed:
+        if type(value) is type(a) and value == a:
+            return value
+    fail(error, name, f"{name} must be one of {list(allowed)}, got {describe(value)}")
+
+
+def _has_bad_element(value, depth: int = 0) -> bool:
+    """True if a (nested) list/tuple holds a bool, a string or bytes (NumPy would turn them into numbers)."""
+    for v in value:
+        if isinstance(v, (bool, np.bool_, str, bytes)):
+            return True
+        if isinstance(v, (list, tuple)) and (depth > 32 or _has_bad_element(v, depth + 1)):
+            return True
+    return False
+
+
+def _shape_text(shape) -> str:
+    parts = ["..." if s is Ellipsis else ("k" if s is None else str(s)) for s in shape]
+    return "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
+
+
+def _shape_ok(actual: tuple, shape) -> bool:
+    if shape[:1] == (Ellipsis,):
+        tail = shape[1:]
+        return len(actual) >= len(tail) and all(s is None or s == a for s, a in
+                                                  zip(tail, actual[len(actual) - len(tail):], strict=True))
+    return len(actual) == len(shape) and all(s is None or s == a for s, a in zip(shape, actual, strict=True))
+
+
+def array(value, name: str, shape=None, *, finite: bool = True, error: type = InvalidInputError,
+          shape_text: str | None = None) -> np.ndarray:
+    """``value`` as a float64 array (a view when it already is one): an array-like of real numbers (see the
+    module docstring) of shape ``shape`` (a tuple of sizes, None for any size, a leading ``...`` for any
+    leading dimensions; None: any shape), all finite unless ``finite`` is False."""
+    arr = None
+    if isinstance(value, np.ndarray):
+        arr = value
+    elif not isinstance(value, (str, bytes, dict, set)) and not (
+            isinstance(value, (list, tuple)) and _has_bad_element(value)):
+        try:
+            with np.errstate(over="ignore"):
+                arr = np.asarray(value)
+        except (TypeError, ValueError, OverflowError, RecursionError):
+            arr = None
+    if arr is not None and arr.dtype.kind == "O":  # Python objects: real numbers only (e.g. huge ints)
+        if all(scalar(v) is not None for v in arr.flat):
+            with np.errstate(over="ignore"):
+                arr = np.array([scalar(v) for v in arr.flat], dtype=float).reshape(arr.shape)
+        else:
+            arr = None
+    allowed = "real numbers" if shape is None else f"real numbers of shape {shape_text or _shape_text(shape)}"
+    if arr is None or arr.dtype.kind not in _REAL_KINDS:
+        fail(error, name, f"{name} must be {allowed}, got {describe(value)}")
+    if shape is not None and not _shape_ok(arr.shape, shape):
+        fail(error, name, f"{name} must be {allowed}, got shape {arr.shape}: {describe(value)}")
+    if arr.dtype != np.float64:
+        with np.errstate(over="ignore"):
+            arr = arr.astype(np.float64)
+    if finite:
+        check_finite(arr, name, error)
+    return arr
+
+
+def check_finite(arr: np.ndarray, name: str, error: type = InvalidInputError) -> None:
+    """Raise if the float array ``arr`` holds NaN or ±inf (naming the first such element)."""
+    ok = np.isfinite(arr)
+    if not ok.all():
+        bad = tuple(int(i) for i in np.argwhere(~ok)[0])
+        where = f" at index {bad}" if bad else ""
+        fail(error, name, f"{name} must be finite, got {arr[bad]}{where}")
 
 
 def as_points(value, width: int, name: str) -> np.ndarray:
-    """Return ``value`` as a float array of shape (..., width), all finite.
-
-    Raises InvalidInputError naming the argument, the expected trailing
-    dimension and what was received.
-    """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
-    if arr.ndim == 0 or arr.shape[-1] != width:
-        raise InvalidInputError(
-            f"{name} must have shape ({width},) or (..., {width}), got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise InvalidInputError(
-            f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
-        )
-    return arr
+    """``value`` as a finite float array of shape (width,) or (..., width) (InvalidInputError otherwise)."""
+    return array(value, name, (Ellipsis, width), shape_text=f"({width},) or (..., {width})")
 
 
 def as_times(value, name: str = "t") -> np.ndarray:
-    """Return ``value`` as a finite float array of any shape (scalar allowed)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name} must be finite")
-    return arr
+    """``value`` as a finite float array of any shape (a scalar allowed)."""
+    return array(value, name)
+
+
+def vector(value, n: int, name: str, error: type = InvalidInputError, finite: bool = True) -> np.ndarray:
+    """One (n,) C-contiguous float64 array, finite unless ``finite`` is False. The hot path: an (n,)
+    float64 C-contiguous array passes at the cost of four attribute tests (and one isfinite)."""
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64 and value.flags.c_contiguous:
+        if finite and not np.isfinite(value).all():
+            check_finite(value, name, error)
+        return value
+    return np.ascontiguousarray(array(value, name, (n,), finite=finite, error=error))
 
 
 def same_batch(a: np.ndarray, b: np.ndarray, names: str) -> None:
@@ -46,3 +213,44 @@ def same_batch(a: np.ndarray, b: np.ndarray, names: str) -> None:
         raise InvalidInputError(
             f"{names} must share their leading shape, got {a.shape} and {b.shape}"
         )
+
+
+def path(value, name: str, error: type = InvalidInputError):
+    """``value`` as a pathlib.Path: a str or os.PathLike (not empty, no NUL), else a typed error."""
+    from pathlib import Path
+
+    if not isinstance(value, (str, os.PathLike)) or (isinstance(value, str) and (not value or "\0" in value)):
+        fail(error, name, f"{name} must be a file path (str or os.PathLike), got {describe(value)}")
+    try:
+        return Path(value)
+    except TypeError:  # an os.PathLike whose __fspath__ returns something else
+        fail(error, name, f"{name} must be a file path (str or os.PathLike), got {describe(value)}")
+
+
+def robot(params, name: str = "params", error: type = InvalidInputError):
+    """``params`` if it is an :class:`r4pin.R4Params` (a typed error otherwise)."""
+    from .params import R4Params
+
+    if not isinstance(params, R4Params):
+        fail(error, name, f"{name} must be an r4pin.R4Params, got {describe(params)}")
+    return params
+
+
+def finite_result(value, what: str, **inputs) -> None:
+    """Raise InvalidInputError if the result ``value`` (array or tuple of arrays) is not all finite: finite
+    inputs so large that the computation overflowed. The three largest in magnitude of ``inputs``
+    (name → value) are named in the message."""
+    parts = value if isinstance(value, tuple) else (value,)
+    if all(np.isfinite(np.asarray(p, dtype=float)).all() for p in parts):
+        return
+    sizes = []
+    for k, v in inputs.items():
+        try:
+            m = float(np.max(np.abs(np.asarray(v, dtype=float)))) if np.size(v) else 0.0
+        except (TypeError, ValueError):
+            continue
+        sizes.append((m, k))
+    sizes.sort(reverse=True)
+    named = ", ".join(f"|{k}| up to {m:.3g}" for m, k in sizes[:3])
+    raise InvalidInputError(f"{what} overflowed (not finite) for inputs this large ({named}): such magnitudes are "
+                            "outside what r4pin computes in double precision")

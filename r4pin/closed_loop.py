@@ -44,7 +44,7 @@ import pinocchio as pin
 from numba import njit
 
 from . import _sym3, integrators, legs, tree, tree_dynamics
-from ._validate import as_points
+from ._validate import array, as_points, describe, finite_result, flag, path, real, robot
 from .description import default_closures, load_closures, tree_configuration_names, urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
 from .kinematics import null_space, pseudo_inverse
@@ -94,17 +94,12 @@ class Friction:
 
     def __post_init__(self):
         for name in ("viscous", "coulomb"):
-            try:
-                v = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (N_LEGS,))
-            except (TypeError, ValueError) as exc:
-                raise InvalidParameterError(f"friction {name} must be one number or four, got "
-                                            f"{getattr(self, name)!r}", name) from exc
-            if not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise InvalidParameterError(f"friction {name} must be finite and >= 0, got {v}", name)
-        w = self.coulomb_velocity
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
-            raise InvalidParameterError(f"coulomb_velocity must be a number > 0 [rad/s], got {w!r}",
-                                        "coulomb_velocity")
+            v = array(getattr(self, name), f"friction {name}", error=InvalidParameterError)
+            if v.shape not in ((), (N_LEGS,)) or np.any(v < 0):
+                raise InvalidParameterError(f"friction {name} must be one number or four, >= 0 [SI], got "
+                                            f"{describe(getattr(self, name))}", name)
+        real(self.coulomb_velocity, "coulomb_velocity", low=0.0, low_open=True, unit="rad/s",
+             error=InvalidParameterError)
 
     def torque(self, qdot: np.ndarray) -> np.ndarray:
         """Friction torque τ_f(q̇) [N·m] opposing the motor, shape like q̇ (..., 4)."""
@@ -175,11 +170,16 @@ class ClosedLoopModel(LoopClosedTree):
         closures: str | Path | None = None,
         generated: bool | None = None,
     ):
-        params = params if params is not None else R4Params()
-        if generated not in (None, True, False):
-            raise InvalidParameterError(f"generated must be None, True or False, got {generated!r}", "generated")
+        params = R4Params() if params is None else robot(params, error=InvalidParameterError)
+        gravity = flag(gravity, "gravity", error=InvalidParameterError)
+        if generated is not None:
+            generated = flag(generated, "generated", error=InvalidParameterError)
         if friction is not None and not isinstance(friction, Friction):
             raise InvalidParameterError(f"friction must be a Friction or None, got {friction!r}", "friction")
+        if not isinstance(forearm, str):
+            forearm = real(forearm, "forearm", low=0.0, high=1.0, error=InvalidParameterError)
+        urdf = None if urdf is None else path(urdf, "urdf", error=InvalidParameterError)
+        closures = None if closures is None else path(closures, "closures", error=InvalidParameterError)
         self.friction = friction
         self.forearm = forearm
         text, source = read_urdf(urdf) if urdf is not None else (urdf_string(params, forearm), "generated URDF")
@@ -322,7 +322,8 @@ class ClosedLoopModel(LoopClosedTree):
         a = pin.constraintDynamics(self.model, self.data, q, v, self._tree_torque(tau, v, self._tau), self._cmodels,
                                    self._cdatas, self.prox)
         xddot = np.array(a[self._plate])
-        _check_finite(xddot, x)
+        if not np.isfinite(xddot).all():
+            self._refuse_nonfinite(xddot, x, xdot, tau)
         if not full_output:
             return xddot
         a = np.array(a)
@@ -346,7 +347,9 @@ class ClosedLoopModel(LoopClosedTree):
         m_t = self._tree_mass(q)
         h = pin.rnea(self.model, self.data, q, v, a0)  # M_t·a₀ + C·v + g_t
         gravity = s.T @ pin.computeGeneralizedGravity(self.model, self.data, q)
-        return TaskSpaceTerms(s.T @ m_t @ s, s.T @ h - gravity, gravity, s[self._motor].copy())
+        bias = s.T @ h - gravity
+        finite_result(bias, "the velocity term c", xdot=xdot)
+        return TaskSpaceTerms(s.T @ m_t @ s, bias, gravity, s[self._motor].copy())
 
     def mass_matrix(self, x) -> np.ndarray:
         """Cartesian mass matrix M(x) = SᵀM_tS [kg], (3, 3) (or (..., 3, 3))."""
@@ -362,8 +365,7 @@ class ClosedLoopModel(LoopClosedTree):
         xddot = as_points(xddot, 3, "xddot")
         if xddot.shape != x.shape:
             raise InvalidInputError(f"x and xddot must share their shape, got {x.shape} and {xddot.shape}")
-        if isinstance(preload, bool) or not isinstance(preload, (int, float, np.floating)) or not np.isfinite(preload):
-            raise InvalidInputError(f"preload must be a finite number [N·m], got {preload!r}")
+        preload = real(preload, "preload", unit="N·m")
         if x.ndim > 1:
             flat = [self.inverse_dynamics(a, b, c, preload) for a, b, c in
                     zip(x.reshape(-1, 3), xdot.reshape(-1, 3), xddot.reshape(-1, 3), strict=True)]
@@ -374,7 +376,20 @@ class ClosedLoopModel(LoopClosedTree):
             tau = tau + preload * null_space(terms.jm)
         if self.friction is not None:
             tau = tau + self.friction.torque(terms.jm @ xdot)
+        finite_result(tau, "the torques τ", xdot=xdot, xddot=xddot, preload=preload)
         return tau
+
+    def _refuse_nonfinite(self, xddot, x, xdot, tau):
+        """A non-finite ẍ: an overflow if the same state at rest and without torque gives a finite one
+        (InvalidInputError naming the inputs), else a singular KKT system (SingularityError)."""
+        q, v = self._q, self._v
+        self._assembly.into(x, np.zeros(3), q, v)
+        zero = np.zeros(N_LEGS)
+        a = pin.constraintDynamics(self.model, self.data, q, v, self._tree_torque(zero, v, self._tau), self._cmodels,
+                                   self._cdatas, self.prox)
+        if np.isfinite(np.asarray(a)[self._plate]).all():
+            finite_result(xddot, "the plate acceleration ẍ", xdot=xdot, tau=tau)
+        _check_finite(xddot, x)
 
     # ------------------------------------------------------------------ stepping (step: LoopClosedTree)
     def fast_stepper(self, h: float, substeps: int):

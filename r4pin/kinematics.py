@@ -12,14 +12,13 @@ any leading shape (..., 3) / (..., 4).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from . import _sym3, legs
-from ._validate import as_points, same_batch
+from ._validate import array, as_points, finite_result, real, robot, same_batch, whole
 from .errors import InvalidInputError, SingularityError
 from .legs import (
     INVERSE_LIMIT,
@@ -67,7 +66,7 @@ def inverse_kinematics(x, params: R4Params) -> np.ndarray:
         InvalidInputError: x is not finite or not of shape (..., 3).
     """
     x = as_points(x, 3, "x")
-    return Legs(params).evaluate(x, level=legs.IK)[..., legs.Q].copy()
+    return Legs(robot(params)).evaluate(x, level=legs.IK)[..., legs.Q].copy()
 
 
 def workspace_status(x, params: R4Params) -> np.ndarray:
@@ -78,7 +77,7 @@ def workspace_status(x, params: R4Params) -> np.ndarray:
     x = as_points(x, 3, "x")
     flat = np.ascontiguousarray(x).reshape(-1, 3)
     out = np.empty(len(flat), dtype=np.int64)
-    _workspace(leg_table(params), flat, INVERSE_LIMIT, out)
+    _workspace(leg_table(robot(params)), flat, INVERSE_LIMIT, out)
     return out.reshape(x.shape[:-1])
 
 
@@ -87,7 +86,7 @@ def elbow_positions(q, params: R4Params) -> np.ndarray:
     q = as_points(q, N_LEGS, "q")
     flat = np.ascontiguousarray(q).reshape(-1, N_LEGS)
     out = np.empty((flat.shape[0], N_LEGS, 3))
-    _elbows(leg_table(params), flat, out)
+    _elbows(leg_table(robot(params)), flat, out)
     return out.reshape(q.shape[:-1] + (N_LEGS, 3))
 
 
@@ -103,7 +102,7 @@ def inverse_jacobian(x, params: R4Params, q=None) -> np.ndarray:
     x = as_points(x, 3, "x")
     if q is not None:
         as_points(q, N_LEGS, "q")
-    jm = Legs(params).evaluate(x, level=legs.JACOBIAN)[..., legs.JX:legs.JZ + 1].copy()
+    jm = Legs(robot(params)).evaluate(x, level=legs.JACOBIAN)[..., legs.JX:legs.JZ + 1].copy()
     _check_parallel(jm)
     return jm
 
@@ -112,13 +111,18 @@ def inverse_jacobian_derivative_times_velocity(x, xdot, params: R4Params, q=None
     """J̇m·ẋ [rad/s²], shape (..., 4): the joint acceleration at ẍ = 0 (see :mod:`r4pin.legs`).
 
     ``q`` is accepted for compatibility and not used.
+
+    Raises:
+        InvalidInputError: also when ẋ is so large (≳ 1e150 m/s) that J̇m·ẋ (quadratic in ẋ) overflows.
     """
     x = as_points(x, 3, "x")
     xdot = as_points(xdot, 3, "xdot")
     same_batch(x, xdot, "x and xdot")
     if q is not None:
         as_points(q, N_LEGS, "q")
-    return Legs(params).evaluate(x, xdot, level=legs.VELOCITY)[..., legs.JD].copy()
+    out = Legs(robot(params)).evaluate(x, xdot, level=legs.VELOCITY)[..., legs.JD].copy()
+    finite_result(out, "J̇m·ẋ", xdot=xdot)
+    return out
 
 
 def pseudo_inverse(jm) -> np.ndarray:
@@ -128,11 +132,13 @@ def pseudo_inverse(jm) -> np.ndarray:
         SingularityError: Jm has lost rank (the parallel-singularity test).
     """
     jm = _as_jacobian(jm)
-    flat = jm.reshape(-1, N_LEGS, 3)
+    flat, scale = _normalised(jm)
     out = np.empty((flat.shape[0], 3, N_LEGS))
     bad, measure = _per_jacobian(flat, INVERSE_LIMIT, PSEUDO_INVERSE, out)
     if bad >= 0:
         raise_parallel(measure)
+    out /= scale[:, None, None]  # H(s·Jm) = H(Jm)/s
+    finite_result(out, "H = Jm⁺", jm=jm)
     return out.reshape(jm.shape[:-2] + (3, N_LEGS))
 
 
@@ -147,7 +153,7 @@ def null_space(jm) -> np.ndarray:
         SingularityError: Jm has lost rank (the null space is not one line).
     """
     jm = _as_jacobian(jm)
-    flat = jm.reshape(-1, N_LEGS, 3)
+    flat, _ = _normalised(jm)
     out = np.empty((flat.shape[0], N_LEGS))
     bad, measure = _per_jacobian(flat, INVERSE_LIMIT, NULL_VECTOR, out.reshape(-1, 1, N_LEGS))
     if bad >= 0:
@@ -190,28 +196,28 @@ def solve_forward_kinematics(q, params: R4Params, x0=None, tol: float = 1e-14,
     Args:
         q: (..., 4) joint readings [rad].
         x0: optional (3,) or (..., 3) starting point [m].
-        tol: Gauss–Newton stops after a step shorter than this [m] in every coordinate.
-        max_iterations: iteration cap, 1..MAX_FK_ITERATIONS.
+        tol: Gauss–Newton stops after a step shorter than this [m] in every coordinate (a number > 0).
+        max_iterations: iteration cap, a whole number in 1..MAX_FK_ITERATIONS.
 
     Raises:
         SingularityError: the normal equations are singular on the way.
         InvalidInputError: bad q, x0, tol or max_iterations.
     """
     q = as_points(q, N_LEGS, "q")
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) or not (
-            math.isfinite(tol) and tol > 0):
-        raise InvalidInputError(f"tol must be a finite number > 0 [m], got {tol!r}")
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or not (
-            1 <= max_iterations <= MAX_FK_ITERATIONS):
-        raise InvalidInputError(f"max_iterations must be a whole number in [1, {MAX_FK_ITERATIONS}], "
-                                f"got {max_iterations!r}")
+    tol = real(tol, "tol", low=0.0, low_open=True, unit="m")
+    max_iterations = whole(max_iterations, "max_iterations", low=1, high=MAX_FK_ITERATIONS)
+    table = leg_table(robot(params))
     flat = np.ascontiguousarray(q).reshape(-1, N_LEGS)
     guesses = np.zeros((flat.shape[0], 3))
     if x0 is not None:
-        guesses[:] = np.broadcast_to(as_points(x0, 3, "x0"), q.shape[:-1] + (3,)).reshape(-1, 3)
+        start = as_points(x0, 3, "x0")
+        if start.shape != (3,) and start.shape[:-1] != q.shape[:-1]:
+            raise InvalidInputError(f"x0 must have shape (3,) or q's leading shape + (3,) = {q.shape[:-1] + (3,)}, "
+                                    f"got {start.shape}")
+        guesses[:] = np.broadcast_to(start, q.shape[:-1] + (3,)).reshape(-1, 3)
     x = np.empty((flat.shape[0], 3))
     residual = np.empty((flat.shape[0], N_LEGS))
-    bad, iterations = _forward_batch(leg_table(params), flat, guesses, x0 is not None, float(tol),
+    bad, iterations = _forward_batch(table, flat, guesses, x0 is not None, float(tol),
                                      int(max_iterations), INVERSE_LIMIT, x, residual)
     if bad >= 0:
         raise SingularityError(
@@ -233,15 +239,17 @@ def forward_kinematics(q, params: R4Params) -> np.ndarray:
 
 # ---------------------------------------------------------------- helpers
 def _as_jacobian(jm) -> np.ndarray:
-    try:
-        jm = np.asarray(jm, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"jm must be numeric, got {jm!r}") from exc
-    if jm.ndim < 2 or jm.shape[-2:] != (N_LEGS, 3):
-        raise InvalidInputError(f"jm must have shape (4, 3) or (..., 4, 3), got shape {jm.shape}")
-    if not np.all(np.isfinite(jm)):
-        raise InvalidInputError("jm must be finite")
-    return np.ascontiguousarray(jm)
+    return np.ascontiguousarray(array(jm, "jm", (Ellipsis, N_LEGS, 3), shape_text="(4, 3) or (..., 4, 3)"))
+
+
+def _normalised(jm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Jm (..., 4, 3) as (N, 4, 3) matrices scaled to a largest |entry| of 1, and the scales (N,) (a zero
+    matrix keeps scale 1 and fails the rank test): the rank test and H·s, n are scale-free, and the normal
+    equations neither overflow nor underflow for any finite Jm."""
+    flat = jm.reshape(-1, N_LEGS, 3)
+    scale = np.max(np.abs(flat), axis=(1, 2)) if flat.shape[0] else np.ones(0)
+    scale = np.where(scale > 0, scale, 1.0)
+    return np.ascontiguousarray(flat / scale[:, None, None]), scale
 
 
 def _check_parallel(jm: np.ndarray) -> None:

@@ -11,13 +11,13 @@ coordinates and dynamics.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ._validate import as_points, same_batch
+from ._validate import as_points, real, same_batch
+from ._validate import path as as_path
 from .description import Closure
 from .errors import InvalidInputError, ModelFileError
 from .params import N_LEGS, R4Params
@@ -115,9 +115,8 @@ class LoopClosedTree(BuiltinModel):
         x, xdot, tau = plate_state(x, xdot, tau)
         if x.ndim != 1:
             raise InvalidInputError("step takes a single state")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a finite number > 0 [s], got {dt!r}")
-        xn, vn = stepper_for(self, float(dt), 1)(x.tolist(), xdot.tolist(), tau.tolist())
+        dt = real(dt, "dt", low=0.0, low_open=True, unit="s")
+        xn, vn = stepper_for(self, dt, 1)(x.tolist(), xdot.tolist(), tau.tolist())
         return np.array(xn), np.array(vn)
 
 
@@ -134,9 +133,9 @@ def build_model(text: str, source: str, check) -> pin.Model:
 
 def read_urdf(path: str | Path) -> tuple[str, str]:
     """(text, source name) of a URDF file; ModelFileError if it cannot be read."""
-    path = Path(path)
+    path = as_path(path, "urdf", error=ModelFileError)
     try:
-        return path.read_text(), str(path)
+        return path.read_text(encoding="utf-8"), str(path)
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelFileError(f"{path}: cannot read the URDF: {exc}") from exc
 

@@ -72,7 +72,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import integrators, legs
-from ._validate import as_points
+from ._validate import as_points, finite_result, flag, path, real, robot, scalar, vector, whole
 from .description import load_closures
 from .description_parallelogram import PLATE_JOINT, SIDES, parallelogram_closures, parallelogram_urdf_string
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
@@ -96,6 +96,8 @@ __all__ = [
 DEFAULT_MU = 1e-8
 #: Proximal iterations per call; the acceleration has converged after 2.
 DEFAULT_MAX_ITERATIONS = 3
+#: Largest proximal iteration cap accepted (each iteration is one KKT solve)
+MAX_ITERATIONS = 10_000
 #: Pinocchio's stopping threshold on the change of λ (rarely reached: see above).
 DEFAULT_ACCURACY = 1e-12
 
@@ -259,16 +261,17 @@ class ParallelogramModel(LoopClosedTree):
         urdf: str | Path | None = None,
         closures: str | Path | None = None,
     ):
-        params = params if params is not None else R4Params()
-        if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not (math.isfinite(mu) and mu > 0):
-            raise InvalidParameterError(
-                f"mu must be a finite number > 0, got {mu!r}: the eight closures are redundant, so the KKT "
-                "matrix is singular and mu = 0 gives NaN", "mu")
-        if isinstance(max_iterations, bool) or int(max_iterations) != max_iterations or max_iterations < 1:
-            raise InvalidParameterError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}",
-                                        "max_iterations")
-        if not (isinstance(accuracy, (int, float)) and math.isfinite(accuracy) and accuracy > 0):
-            raise InvalidParameterError(f"accuracy must be a finite number > 0, got {accuracy!r}", "accuracy")
+        params = R4Params() if params is None else robot(params, error=InvalidParameterError)
+        gravity = flag(gravity, "gravity", error=InvalidParameterError)
+        if scalar(mu) == 0.0:
+            raise InvalidParameterError("mu must be a finite number > 0, got 0: the eight closures are redundant, so "
+                                        "the KKT matrix is singular and mu = 0 gives NaN", "mu")
+        mu = real(mu, "mu", low=0.0, low_open=True, error=InvalidParameterError)
+        max_iterations = whole(max_iterations, "max_iterations", low=1, high=MAX_ITERATIONS,
+                               error=InvalidParameterError)
+        accuracy = real(accuracy, "accuracy", low=0.0, low_open=True, error=InvalidParameterError)
+        urdf = None if urdf is None else path(urdf, "urdf", error=InvalidParameterError)
+        closures = None if closures is None else path(closures, "closures", error=InvalidParameterError)
         self.mu, self.max_iterations, self.accuracy = float(mu), int(max_iterations), float(accuracy)
         if urdf is None:
             text, source = parallelogram_urdf_string(params), "generated parallelogram URDF"
@@ -411,7 +414,15 @@ class ParallelogramModel(LoopClosedTree):
         tau_tree[self._motor] = tau
         a = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas, self.prox)
         xddot = np.array(a[self._plate_v[:3]])  # R = I, ω = 0: the LOCAL acceleration is p̈
-        _check_finite(xddot, x)
+        if not np.isfinite(xddot).all():
+            # an overflow if the same state at rest and without torque is fine, else a singular KKT system
+            self._unrotated(x, np.zeros(3), q, v)
+            tau_tree[:] = 0.0
+            rest = pin.constraintDynamics(self.model, self.data, q, v, tau_tree, self._cmodels, self._cdatas,
+                                          self.prox)
+            if np.isfinite(np.asarray(rest)[self._plate_v[:3]]).all():
+                finite_result(xddot, "the plate acceleration ẍ", xdot=xdot, tau=tau)
+            _check_finite(xddot, x)
         return xddot
 
     def forward_dynamics_6d(self, state: PlateState, tau, full_output: bool = False):
@@ -480,9 +491,8 @@ class ParallelogramModel(LoopClosedTree):
         """
         if not isinstance(state, PlateState):
             raise InvalidInputError(f"state must be a PlateState, got {type(state).__name__}")
-        tau = as_points(tau, N_LEGS, "tau")
-        if not (math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        tau = vector(tau, N_LEGS, "tau")
+        dt = real(dt, "dt", low=0.0, low_open=True, unit="s")
 
         def rates(y):
             rot = pin.exp3(y[3:6])

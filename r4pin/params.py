@@ -17,6 +17,7 @@ from pathlib import Path
 
 import tomli_w
 
+from ._validate import array, describe, real
 from .errors import InvalidParameterError, ModelFileError, R4Error
 
 __all__ = ["R4Params", "PAPER_ITOT", "PAPER_MTOT", "N_LEGS"]
@@ -133,7 +134,8 @@ class R4Params:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "parameters") -> R4Params:
-        """Build from a dict holding every field; unknown or missing fields are errors."""
+        """Build from a dict holding every field; unknown or missing fields are errors (ModelFileError, naming
+        ``source`` and the field). Values follow the constructor's rules."""
         if not isinstance(data, dict):
             raise ModelFileError(f"{source}: expected a table of parameters, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]
@@ -143,29 +145,10 @@ class R4Params:
         missing = [n for n in names if n not in data]
         if missing:
             raise ModelFileError(f"{source}: missing field(s) {missing}")
-        kwargs = {}
-        for f in fields(cls):
-            value = data[f.name]
-            try:
-                if f.name == "home":
-                    value = _float_tuple(value, 3)
-                elif f.name == "leg_arm_length_errors":
-                    value = _float_tuple(value, N_LEGS)
-                elif f.name == "leg_shoulder_errors":
-                    if not isinstance(value, (list, tuple)) or len(value) != N_LEGS:
-                        raise TypeError("expected 4 rows of 3 numbers")
-                    value = tuple(_float_tuple(v, 3) for v in value)
-                else:
-                    if isinstance(value, bool) or not isinstance(value, (int, float)):
-                        raise TypeError(f"expected a number, got {value!r}")
-                    value = float(value)
-            except (TypeError, ValueError) as exc:
-                raise ModelFileError(f"{source}: field '{f.name}': {exc}") from exc
-            kwargs[f.name] = value
         try:
-            return cls(**kwargs)
+            return cls(**{n: data[n] for n in names})
         except InvalidParameterError as exc:
-            raise ModelFileError(f"{source}: {exc}") from exc
+            raise ModelFileError(f"{source}: field '{exc.field}': {exc}") from exc
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the parameters as TOML, atomically (temp file + rename)."""
@@ -183,14 +166,23 @@ class R4Params:
 
 
 def read_toml(path: str | os.PathLike, what: str) -> dict:
-    """The table of a TOML file; ModelFileError "<path>: no such <what>" or "not valid TOML"."""
+    """The table of a TOML file; ModelFileError "<path>: no such <what>", "not valid TOML", "is a folder",
+    "cannot read", "not UTF-8 text"."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ModelFileError(f"the path of the {what} must be a str or os.PathLike, got {describe(path)}")
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise ModelFileError(f"{path}: no such {what}") from exc
+    except IsADirectoryError as exc:
+        raise ModelFileError(f"{path}: is a folder, not a {what}") from exc
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"{path}: not a {what}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ModelFileError(f"{path}: not valid TOML: {exc}") from exc
+    except (OSError, ValueError) as exc:  # permissions, a special file, NUL in the path ...
+        raise ModelFileError(f"{path}: cannot read the {what}: {exc}") from exc
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -227,17 +219,6 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def _float_tuple(value, n: int) -> tuple[float, ...]:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise TypeError(f"expected a list of {n} numbers, got {value!r}")
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise TypeError(f"expected numbers, got {v!r}")
-        out.append(float(v))
-    return tuple(out)
-
-
 _POSITIVE = (
     "base_radius",
     "plate_radius",
@@ -255,21 +236,16 @@ _NON_NEGATIVE = ("gravity", "kp", "ki", "kd", "kffc", "kffa")
 
 
 def _check_params(p: R4Params) -> None:
+    """Validate every field (r4pin._validate's rules) and store it normalised: numbers as float, vectors as
+    tuples of floats (so that equal robots compare and hash equal, whatever types they were given in)."""
     for name in _POSITIVE + _NON_NEGATIVE:
-        value = getattr(p, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InvalidParameterError(f"{name} must be a finite number, got {value!r}", name)
-        if name in _POSITIVE and value <= 0:
-            raise InvalidParameterError(f"{name} must be > 0, got {value}", name)
-        if name in _NON_NEGATIVE and value < 0:
-            raise InvalidParameterError(f"{name} must be >= 0, got {value}", name)
+        low_open = name in _POSITIVE
+        value = real(getattr(p, name), name, low=0.0, low_open=low_open, error=InvalidParameterError)
+        object.__setattr__(p, name, value)
     for name, shape in (("home", (3,)), ("leg_arm_length_errors", (4,)), ("leg_shoulder_errors", (4, 3))):
-        value = getattr(p, name)
-        flat = _flatten(value, shape)
-        if flat is None:
-            raise InvalidParameterError(f"{name} must have shape {shape}, got {value!r}", name)
-        if not all(math.isfinite(v) for v in flat):
-            raise InvalidParameterError(f"{name} must be finite, got {value!r}", name)
+        arr = array(getattr(p, name), name, shape, error=InvalidParameterError)
+        value = tuple(float(v) for v in arr) if arr.ndim == 1 else tuple(tuple(float(v) for v in r) for r in arr)
+        object.__setattr__(p, name, value)
     if p.plate_radius >= p.base_radius:
         raise InvalidParameterError(
             f"plate_radius ({p.plate_radius} m) must be smaller than base_radius ({p.base_radius} m)",
@@ -284,7 +260,7 @@ def _check_params(p: R4Params) -> None:
         raise InvalidParameterError(
             f"sample_time must be <= 0.01 s for this fast a robot, got {p.sample_time}", "sample_time"
         )
-    # A reachable, non-singular home (imported here: kinematics needs this module).
+    # A reachable, non-singular home in r4pin's (lower) assembly (imported here: kinematics needs this module).
     from .kinematics import inverse_jacobian, inverse_kinematics
 
     try:
@@ -292,21 +268,3 @@ def _check_params(p: R4Params) -> None:
         inverse_jacobian(p.home, p)
     except R4Error as exc:
         raise InvalidParameterError(f"home {p.home} is not a usable configuration: {exc}", "home") from exc
-
-
-def _flatten(value, shape):
-    if len(shape) == 1:
-        if not isinstance(value, tuple) or len(value) != shape[0]:
-            return None
-        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
-            return None
-        return [float(v) for v in value]
-    if not isinstance(value, tuple) or len(value) != shape[0]:
-        return None
-    out = []
-    for row in value:
-        r = _flatten(row, shape[1:])
-        if r is None:
-            return None
-        out.extend(r)
-    return out

@@ -13,12 +13,15 @@ import io
 import json
 import math
 import os
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ._validate import array, choice, describe, flag, real, whole
 from .errors import InvalidParameterError, ModelFileError, R4Error
 from .params import N_LEGS, R4Params, atomic_write_bytes
 
@@ -29,6 +32,10 @@ __all__ = ["ActuatorFailure", "SimulationOptions", "SimulationMetadata", "Simula
 FAILURE_MODES = ("free", "stuck")
 
 _FORMAT = "r4pin.SimulationResult/1"
+
+#: Most samples a run may have (10⁹: 28 h at 10 kHz; far beyond any memory) and most RK4 substeps per sample
+MAX_SAMPLES = 1e9
+MAX_SUBSTEPS = 10_000
 _ARRAYS = {"t": None, "x_desired": 3, "x": 3, "xdot": 3, "q_measured": N_LEGS, "tau": N_LEGS}
 
 
@@ -43,15 +50,11 @@ class ActuatorFailure:
     mode: str = "free"
 
     def __post_init__(self) -> None:
-        if isinstance(self.motor, bool) or not _is_int(self.motor) or not 0 <= self.motor <= 3:
-            raise InvalidParameterError(f"failure motor must be 0, 1, 2 or 3, got {self.motor!r}", "motor")
-        t = self.time
-        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t >= 0):
-            raise InvalidParameterError(f"failure time must be a finite number >= 0 [s], got {t!r}", "time")
-        if self.mode not in FAILURE_MODES:
-            raise InvalidParameterError(f"failure mode must be one of {FAILURE_MODES}, got {self.mode!r}", "mode")
-        object.__setattr__(self, "motor", int(self.motor))
-        object.__setattr__(self, "time", float(t))
+        motor = whole(self.motor, "motor", low=0, high=N_LEGS - 1, error=InvalidParameterError)
+        t = real(self.time, "time", low=0.0, unit="s", error=InvalidParameterError)
+        choice(self.mode, "mode", FAILURE_MODES, error=InvalidParameterError)
+        object.__setattr__(self, "motor", motor)
+        object.__setattr__(self, "time", t)
 
     def first_sample(self, sample_time: float) -> int:
         """The first sample k whose interval [t_k, t_k+1) the failure affects: t_k ≥ time."""
@@ -86,30 +89,32 @@ class SimulationOptions:
     failure: ActuatorFailure | None = None
 
     def __post_init__(self) -> None:
-        def bad(name, message):
-            raise InvalidParameterError(f"{name} {message}, got {getattr(self, name)!r}", name)
+        def store(name, value):
+            object.__setattr__(self, name, value)
 
-        for name in ("duration", "sample_time"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                bad(name, "must be a finite number > 0 [s]")
+        err = InvalidParameterError
+        store("duration", real(self.duration, "duration", low=0.0, low_open=True, unit="s", error=err))
+        store("sample_time", real(self.sample_time, "sample_time", low=0.0, low_open=True, unit="s", error=err))
         if self.duration < self.sample_time:
-            bad("duration", f"must be at least one sample time ({self.sample_time} s)")
-        if not _is_int(self.substeps) or self.substeps < 1:
-            bad("substeps", "must be a whole number >= 1")
-        if self.quantization is not None and (not _is_int(self.quantization) or self.quantization < 1):
-            bad("quantization", "must be a whole number of counts per revolution >= 1, or None")
-        v = self.noise_std
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
-            bad("noise_std", "must be a finite number >= 0 [rad]")
-        if not isinstance(self.delay, bool):
-            bad("delay", "must be True or False")
-        if self.seed is not None and (not _is_int(self.seed) or self.seed < 0):
-            bad("seed", "must be a whole number >= 0, or None")
+            raise err(f"duration must be at least one sample time ({self.sample_time} s), got {self.duration!r}",
+                      "duration")
+        if self.duration / self.sample_time > MAX_SAMPLES:
+            raise err(f"duration must hold at most {MAX_SAMPLES:.0e} samples of {self.sample_time:g} s, got "
+                      f"{self.duration!r} s", "duration")
+        store("substeps", whole(self.substeps, "substeps", low=1, high=MAX_SUBSTEPS, error=err))
+        if self.quantization is not None:
+            store("quantization", whole(self.quantization, "quantization", low=1, high=2**62, error=err))
+        store("noise_std", real(self.noise_std, "noise_std", low=0.0, unit="rad", error=err))
+        store("delay", flag(self.delay, "delay", error=err))
+        if self.seed is not None:
+            store("seed", whole(self.seed, "seed", low=0, high=2**64 - 1, error=err))
         if isinstance(self.failure, dict):  # as to_dict wrote it
-            object.__setattr__(self, "failure", ActuatorFailure(**self.failure))
+            try:
+                store("failure", ActuatorFailure(**self.failure))
+            except TypeError as exc:
+                raise err(f"failure must hold motor, time and mode, got {describe(self.failure)}", "failure") from exc
         if self.failure is not None and not isinstance(self.failure, ActuatorFailure):
-            bad("failure", "must be an ActuatorFailure or None")
+            raise err(f"failure must be an ActuatorFailure or None, got {describe(self.failure)}", "failure")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -151,12 +156,38 @@ class SimulationMetadata:
 
     @classmethod
     def from_dict(cls, data: dict) -> SimulationMetadata:
-        data = dict(data)
-        data["plant_params"] = R4Params.from_dict(data["plant_params"], "plant_params")
-        if data["controller_params"] is not None:
-            data["controller_params"] = R4Params.from_dict(data["controller_params"], "controller_params")
-        data["options"] = SimulationOptions(**data["options"])
-        return cls(**data)
+        """The metadata as :meth:`to_dict` wrote them; ModelFileError names the first bad entry."""
+        if not isinstance(data, dict):
+            raise ModelFileError(f"metadata must be a JSON object, got {describe(data)}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(str(k) for k in set(data) - set(names))
+        missing = [n for n in names[:7] if n not in data]
+        if unknown or missing:
+            raise ModelFileError(f"metadata: unknown entries {unknown}, missing entries {missing}")
+        out = dict(data)
+        for name in ("trajectory", "controller", "plant", "status", "version"):
+            if name in out and not isinstance(out[name], str):
+                raise ModelFileError(f"metadata: {name} must be a string, got {describe(out[name])}")
+        gains = out["gains"]
+        if not isinstance(gains, dict):
+            raise ModelFileError(f"metadata: gains must be an object of numbers, got {describe(gains)}")
+        try:
+            out["gains"] = {str(k): real(v, f"gain {k}", error=InvalidParameterError) for k, v in gains.items()}
+        except InvalidParameterError as exc:
+            raise ModelFileError(f"metadata: {exc}") from exc
+        out["plant_params"] = R4Params.from_dict(out["plant_params"], "plant_params")
+        if out["controller_params"] is not None:
+            out["controller_params"] = R4Params.from_dict(out["controller_params"], "controller_params")
+        options = out["options"]
+        if not isinstance(options, dict):
+            raise ModelFileError(f"metadata: options must be an object, got {describe(options)}")
+        try:
+            out["options"] = SimulationOptions(**options)
+        except TypeError as exc:  # unknown or missing options
+            raise ModelFileError(f"metadata: options: {exc}") from exc
+        except InvalidParameterError as exc:
+            raise ModelFileError(f"metadata: options: {exc}") from exc
+        return cls(**out)
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,7 +223,7 @@ class SimulationResult:
     def __post_init__(self) -> None:
         n = None
         for name, width in _ARRAYS.items():
-            arr = np.array(getattr(self, name), dtype=float)
+            arr = np.array(array(getattr(self, name), name, finite=False, error=InvalidParameterError))
             shape = (arr.shape[0],) if arr.ndim >= 1 else ()
             expected = shape if width is None else shape + (width,)
             if arr.ndim == 0 or arr.shape != expected or (n is not None and arr.shape[0] != n):
@@ -202,10 +233,8 @@ class SimulationResult:
             n = arr.shape[0]
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        if not _is_int(self.saturation_count) or self.saturation_count < 0:
-            raise InvalidParameterError(f"saturation_count must be a whole number >= 0, got "
-                                        f"{self.saturation_count!r}", "saturation_count")
-        object.__setattr__(self, "saturation_count", int(self.saturation_count))
+        object.__setattr__(self, "saturation_count",
+                           whole(self.saturation_count, "saturation_count", low=0, error=InvalidParameterError))
 
     @property
     def error(self) -> np.ndarray:
@@ -243,34 +272,62 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimulationResult:
-        """Read a result written by :meth:`save`; a bad file raises ModelFileError."""
+        """Read a result written by :meth:`save`. Anything else (a missing, unreadable, truncated or corrupted
+        file, wrong arrays or metadata) raises ModelFileError saying what is wrong."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise ModelFileError(f"the path of a result file must be a str or os.PathLike, got {describe(path)}")
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as data:
-                if "format" not in data.files or str(data["format"]) != _FORMAT:
+                if not hasattr(data, "files"):
+                    raise ModelFileError(f"{path}: not an r4pin simulation result (a bare .npy array, not an .npz)")
+                if "format" not in data.files or _text(data["format"], path) != _FORMAT:
                     raise ModelFileError(f"{path}: not an r4pin simulation result (expected format {_FORMAT})")
                 missing = [n for n in (*_ARRAYS, "metadata", "saturation_count") if n not in data.files]
                 if missing:
                     raise ModelFileError(f"{path}: missing {missing}")
-                arrays = {n: data[n] for n in _ARRAYS}
-                count = int(data["saturation_count"])
-                meta = json.loads(str(data["metadata"]))
+                arrays = {n: _real_array(data[n], n, path) for n in _ARRAYS}
+                count = data["saturation_count"]
+                if count.shape != () or count.dtype.kind not in "iu":
+                    raise ModelFileError(f"{path}: saturation_count must be one whole number, got "
+                                         f"{describe(count)}")
+                meta = json.loads(_text(data["metadata"], path))
         except FileNotFoundError as exc:
             raise ModelFileError(f"{path}: no such result file") from exc
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise ModelFileError(f"{path}: not a readable result file: {exc}") from exc
+        except IsADirectoryError as exc:
+            raise ModelFileError(f"{path}: is a folder, not a result file") from exc
+        except MemoryError as exc:  # a corrupted header declaring an enormous array
+            raise ModelFileError(f"{path}: not a readable result file: it declares an array too large to read") \
+                from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, KeyError, NotImplementedError,
+                RuntimeError, RecursionError, struct.error) as exc:
+            raise ModelFileError(f"{path}: not a readable result file (truncated or corrupted?): "
+                                 f"{type(exc).__name__}: {exc}") from exc
         try:
-            return cls(saturation_count=count, metadata=SimulationMetadata.from_dict(meta), **arrays)
+            metadata = SimulationMetadata.from_dict(meta)
+            return cls(saturation_count=int(count), metadata=metadata, **arrays)
+        except ModelFileError as exc:
+            raise ModelFileError(f"{path}: malformed result: {exc}") from exc
         except (R4Error, TypeError, KeyError) as exc:
             raise ModelFileError(f"{path}: malformed result: {exc}") from exc
 
 
+def _text(value: np.ndarray, path=None) -> str:
+    """The string of a 0-d text array of the file (ModelFileError otherwise)."""
+    if value.shape != () or value.dtype.kind != "U":
+        raise ModelFileError(f"{path}: expected a text entry, got {describe(value)}")
+    return str(value)
+
+
+def _real_array(value: np.ndarray, name: str, path) -> np.ndarray:
+    """An array of the file if it holds real numbers (a complex, boolean or text array is refused)."""
+    if value.dtype.kind not in "fiu":
+        raise ModelFileError(f"{path}: {name} must hold real numbers, got dtype {value.dtype}")
+    return value
+
+
 def _identical(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def _version() -> str:

@@ -7,14 +7,13 @@ compiled (the kernels below); the public methods validate and batch them.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from . import _sym3, integrators, legs
-from ._validate import as_points, same_batch
+from ._validate import as_points, finite_result, real, robot, same_batch
 from .errors import InvalidParameterError, SingularityError
 from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, PAPER_ITOT, R4Params
@@ -64,7 +63,7 @@ class SimplifiedModel(BuiltinModel):
     PHYSICS = ("forward_dynamics", "task_space_terms", "inverse_dynamics", "mass_matrix")
 
     def __init__(self, params: R4Params | None = None, itot: float = PAPER_ITOT, mtot: float | None = None):
-        self.params = params if params is not None else R4Params()
+        self.params = R4Params() if params is None else robot(params, error=InvalidParameterError)
         self.itot = _positive(itot, "itot")
         self.mtot = _positive(self.params.mtot if mtot is None else mtot, "mtot")
         self._legs = Legs(self.params)
@@ -86,6 +85,7 @@ class SimplifiedModel(BuiltinModel):
         work = np.empty((N_LEGS, legs.OUT_COLUMNS))
         status, n, leg = _terms_batch(self._legs.table, self.mtot, self.itot, flat, vel, work, mass, bias, jm)
         self._check(status, flat, n, leg, lead)
+        finite_result(bias, "the velocity term c", xdot=xdot)
         return TaskSpaceTerms(mass.reshape(lead + (3, 3)), bias.reshape(lead + (3,)), np.zeros(lead + (3,)),
                               jm.reshape(lead + (N_LEGS, 3)))
 
@@ -105,6 +105,7 @@ class SimplifiedModel(BuiltinModel):
         status, n, leg = _acceleration_batch(self._legs.table, self.mtot, self.itot, flat, xdot.reshape(-1, 3),
                                              tau.reshape(-1, N_LEGS), work, out)
         self._check(status, flat, n, leg, x.shape[:-1])
+        finite_result(out, "the plate acceleration ẍ", xdot=xdot, tau=tau)
         return out.reshape(x.shape)
 
     def inverse_dynamics(self, x, xdot, xddot) -> np.ndarray:
@@ -118,6 +119,7 @@ class SimplifiedModel(BuiltinModel):
         status, n, leg = _inverse_batch(self._legs.table, self.mtot, self.itot, flat, xdot.reshape(-1, 3),
                                         xddot.reshape(-1, 3), work, out)
         self._check(status, flat, n, leg, x.shape[:-1])
+        finite_result(out, "the torques Γ", xdot=xdot, xddot=xddot)
         return out.reshape(x.shape[:-1] + (N_LEGS,))
 
     # ------------------------------------------------------------------ fast paths (r4pin.plant)
@@ -296,12 +298,4 @@ def _state(x, xdot):
 
 
 def _positive(value, name: str) -> float:
-    if isinstance(value, (bool, str)):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}", name)
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}", name) from exc
-    if not (math.isfinite(v) and v > 0):
-        raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}", name)
-    return v
+    return real(value, name, low=0.0, low_open=True, error=InvalidParameterError)

@@ -29,11 +29,13 @@ import numpy as np
 from numba import njit
 
 from .. import _sym3, distribution_kernels, legs
-from ..errors import InvalidParameterError, SingularityError
+from .._validate import array, check_finite, describe, finite_result, real, robot, vector, whole
+from ..errors import InvalidInputError, InvalidParameterError, SingularityError
 from ..legs import INVERSE_LIMIT, Legs
-from ..params import R4Params
+from ..params import N_LEGS, R4Params
 from ..plant import PlantKernel, no_friction
 from ..trajectories import TrajectorySample
+from ..trajectories.base import as_reference, reference_vectors
 from . import state as S
 
 __all__ = ["Controller", "PlateEstimate", "JointReference", "ControllerKernel", "check_gain", "FK_TOLERANCE",
@@ -99,13 +101,15 @@ class JointReference(NamedTuple):
 
 
 def check_gain(value, name: str) -> float:
-    """A gain as a float, refusing anything negative, infinite or NaN."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InvalidParameterError(f"gain {name} must be a number, got {value!r}", name)
-    v = float(value)
-    if not (math.isfinite(v) and v >= 0):
-        raise InvalidParameterError(f"gain {name} must be a finite number >= 0, got {value!r}", name)
-    return v
+    """A gain as a float: any real number >= 0 and finite (r4pin._validate's rules), else InvalidParameterError."""
+    return real(value, f"gain {name}", low=0.0, error=InvalidParameterError)
+
+
+#: the arguments of compute() in the order the checked kernels name them (the ``leg`` of a NONFINITE status)
+ARGUMENTS = ("q_measured", "reference.position", "reference.velocity", "reference.acceleration")
+
+#: the ``leg`` of a NONFINITE status when the inputs were finite but the torque is not (it overflowed)
+OUTPUT = -1
 
 
 class Controller(ABC):
@@ -133,16 +137,14 @@ class Controller(ABC):
                  distribution=None, limits=None, failed_motor: int | None = None, detection_time: float = 0.0):
         from ..distribution import DistributionKind, Strategy, per_motor
 
-        self.params = params if params is not None else R4Params()
+        self.params = R4Params() if params is None else robot(params, error=InvalidParameterError)
         ts = self.params.sample_time if sample_time is None else sample_time
-        if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and 0 < ts <= 0.01):
-            raise InvalidParameterError(f"sample_time must be a number in (0, 0.01] s, got {ts!r}", "sample_time")
-        if isinstance(preload, bool) or not isinstance(preload, (int, float)) or not math.isfinite(preload):
-            raise InvalidParameterError(f"preload must be a finite number [N·m], got {preload!r}", "preload")
+        ts = real(ts, "sample_time", low=0.0, high=0.01, low_open=True, unit="s", error=InvalidParameterError)
+        preload = real(preload, "preload", unit="N·m", error=InvalidParameterError)
         strategy = Strategy.min_2_norm() if distribution is None else distribution
         if not isinstance(strategy, Strategy):
             raise InvalidParameterError(f"distribution must be an r4pin.distribution.Strategy or None, got "
-                                        f"{distribution!r}", "distribution")
+                                        f"{describe(distribution)}", "distribution")
         if preload and strategy.kind != DistributionKind.MIN_2_NORM:
             raise InvalidParameterError(f"preload applies to the minimum 2-norm split; the {strategy.kind.name} "
                                         "strategy takes its own (Strategy.preload(..., reference))", "preload")
@@ -150,13 +152,9 @@ class Controller(ABC):
         if np.any(strategy.lower > bounds):
             raise InvalidParameterError(f"the strategy's preload_min {strategy.lower.tolist()} exceeds the limits "
                                         f"{bounds.tolist()} N·m", "limits")
-        if failed_motor is not None and (isinstance(failed_motor, bool) or failed_motor not in range(4)):
-            raise InvalidParameterError(f"failed_motor must be 0, 1, 2, 3 or None, got {failed_motor!r}",
-                                        "failed_motor")
-        if isinstance(detection_time, bool) or not isinstance(detection_time, (int, float)) or not math.isfinite(
-                detection_time):
-            raise InvalidParameterError(f"detection_time must be a finite number [s], got {detection_time!r}",
-                                        "detection_time")
+        if failed_motor is not None:
+            failed_motor = whole(failed_motor, "failed_motor", low=0, high=3, error=InvalidParameterError)
+        detection_time = real(detection_time, "detection_time", unit="s", error=InvalidParameterError)
         self.sample_time = float(ts)
         self.preload = float(preload)
         self.distribution = strategy
@@ -252,8 +250,8 @@ class Controller(ABC):
     # ------------------------------------------------------------------
     # helpers for controllers of one's own (NumPy in, NumPy out; the same compiled code as the built-ins)
     def measure(self, q_measured) -> PlateEstimate:
-        """x_m = FK(q_m) (warm-started from the previous samples), Jm and H at x_m."""
-        q = np.asarray(q_measured, dtype=float)
+        """x_m = FK(q_m) (warm-started from the previous samples), Jm and H at x_m; q_measured (4,) [rad]."""
+        q = vector(q_measured, 4, "q_measured")
         status, leg, x0, x1, x2, rows, ninv = measure(self._legs.table, self.state, q[0], q[1], q[2], q[3],
                                                       FK_TOLERANCE, FK_ITERATIONS, INVERSE_LIMIT)
         if status != legs.OK:
@@ -262,19 +260,26 @@ class Controller(ABC):
         return PlateEstimate(np.array([x0, x1, x2]), rows, n @ rows.T)
 
     def joint_reference(self, reference: TrajectorySample) -> JointReference:
-        """q_d = IK(x_d), q̇_d and q̈_d = Jm·ẍ_d + J̇m·ẋ_d at x_d (exact, analytic)."""
-        xd = np.asarray(reference.position, dtype=float)
-        out = self._legs.evaluate(xd, np.asarray(reference.velocity, dtype=float), level=legs.VELOCITY)
+        """q_d = IK(x_d), q̇_d and q̈_d = Jm·ẍ_d + J̇m·ẋ_d at x_d (exact, analytic); each vector of
+        ``reference`` (3,)."""
+        xd, vd, ad = reference_vectors(reference)
+        out = self._legs.evaluate(xd, vd, level=legs.VELOCITY)
         jm = out[:, legs.JX:legs.JZ + 1].copy()
-        return JointReference(out[:, legs.Q].copy(), out[:, legs.QD].copy(),
-                              jm @ np.asarray(reference.acceleration, dtype=float) + out[:, legs.JD], jm)
+        qddot = jm @ ad + out[:, legs.JD]
+        finite_result((out[:, legs.QD], qddot), "the joint reference", velocity=vd, acceleration=ad)
+        return JointReference(out[:, legs.Q].copy(), out[:, legs.QD].copy(), qddot, jm)
 
     def distribute(self, force, estimate: PlateEstimate, t: float = 0.0) -> np.ndarray:
-        """The motor torques that produce the plate force ``force`` [N] at x_m, by the controller's
+        """The motor torques that produce the plate force ``force`` (3,) [N] at x_m, by the controller's
         distribution (default Γ = Hᵀ·f, eq. 5, + preload·n, n spanning null(Jmᵀ)); the compiled laws'
-        own split (:func:`distribute`), so the previous sample's λ is kept in :attr:`state`."""
-        f = np.asarray(force, dtype=float)
-        jm = np.ascontiguousarray(estimate.jm)
+        own split (:func:`distribute`), so the previous sample's λ is kept in :attr:`state`. ``estimate``:
+        a :class:`PlateEstimate` (its ``jm`` (4, 3) is used); t [s]."""
+        f = vector(force, 3, "force")
+        jm = getattr(estimate, "jm", None)
+        if jm is None:
+            raise InvalidInputError(f"estimate must be a PlateEstimate (from measure()), got {describe(estimate)}")
+        jm = np.ascontiguousarray(array(jm, "estimate.jm", (N_LEGS, 3)))
+        t = real(t, "t", unit="s")
         a, b, c, d, e, g = _sym3.normal_matrix(jm)
         ok, ninv, measure = _sym3.inv_sym3(a, b, c, d, e, g, INVERSE_LIMIT)
         if not ok:
@@ -282,9 +287,34 @@ class Controller(ABC):
         work = np.zeros((4, legs.OUT_COLUMNS))
         work[:, legs.JX:legs.JZ + 1] = jm
         tau = np.empty(4)
-        distribute(work, ninv, f[0], f[1], f[2], self.preload, np.array(self.distribution_gains()), 0, float(t),
+        saved = self.state.copy()
+        distribute(work, ninv, f[0], f[1], f[2], self.preload, np.array(self.distribution_gains()), 0, t,
                    self.state, tau)
+        if not np.isfinite(tau).all():
+            self.state[:] = saved
+            finite_result(tau, "the distributed torque", force=f, jm=jm)
         return tau
+
+    def _arguments(self, t, q_measured, reference):
+        """compute()'s arguments as the checked kernels take them: (t, q (4,), x_d, ẋ_d, ẍ_d (3,) each), C-contiguous
+        float64 arrays. Types and shapes are checked here; finiteness by the kernel (:func:`nonfinite_input`)."""
+        if type(t) is not float or t - t != 0.0:  # t − t is 0 for a finite float only
+            t = real(t, "t", unit="s")
+        if type(reference) is not TrajectorySample:
+            reference = as_reference(reference)
+        return (t, vector(q_measured, 4, "q_measured", finite=False),
+                vector(reference.position, 3, "reference.position", finite=False),
+                vector(reference.velocity, 3, "reference.velocity", finite=False),
+                vector(reference.acceleration, 3, "reference.acceleration", finite=False))
+
+    def _fail(self, status: int, leg: int, side: int, x, q, xd, vd, ad, tau=None):
+        """The typed error of a failed checked kernel: a non-finite argument, an overflow, or :meth:`_raise`'s."""
+        if status == legs.NONFINITE:
+            if leg >= 0:
+                check_finite((q, xd, vd, ad)[leg], ARGUMENTS[leg])
+            finite_result(tau, "the torque Γ", q_measured=q, reference_velocity=vd, reference_acceleration=ad,
+                          **self.gains())
+        self._raise(status, leg, side, x, TrajectorySample(xd, vd, ad))
 
     def _raise(self, status: int, leg: int, side: int, x, reference):
         """The typed error of a failed compiled law (at x_m, or at the reference x_d)."""
@@ -298,6 +328,33 @@ class Controller(ABC):
 
 
 # ---------------------------------------------------------------- kernels
+@njit(cache=True)
+def nonfinite_input(q, xd, vd, ad):
+    """The index (in :data:`ARGUMENTS`) of the first of compute()'s arrays holding NaN or ±inf, or −1."""
+    for i in range(4):
+        if not math.isfinite(q[i]):
+            return 0
+    for i in range(3):
+        if not math.isfinite(xd[i]):
+            return 1
+    for i in range(3):
+        if not math.isfinite(vd[i]):
+            return 2
+    for i in range(3):
+        if not math.isfinite(ad[i]):
+            return 3
+    return -1
+
+
+@njit(cache=True)
+def all_finite(tau):
+    """True if every entry of ``tau`` is finite."""
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return False
+    return True
+
+
 @njit(cache=True)
 def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
     """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).

@@ -6,7 +6,10 @@ import numpy as np
 from numba import njit
 
 from .. import _sym3, legs, simplified, tree_dynamics
+from .._validate import describe, finite_result, real, vector
+from ..errors import InvalidParameterError
 from ..legs import INVERSE_LIMIT
+from ..params import R4Params
 from ..plant import SIMPLIFIED, TREE
 from ..simplified import SimplifiedModel
 from ..trajectories import TrajectorySample
@@ -17,10 +20,13 @@ from .base import (
     FK_ITERATIONS,
     FK_TOLERANCE,
     MEASURED,
+    OUTPUT,
     Controller,
+    all_finite,
     check_gain,
     distribute,
     estimate,
+    nonfinite_input,
     pid,
 )
 
@@ -58,10 +64,15 @@ class ComputedTorque(Controller):
 
     def __init__(self, model, *, kp: float | None = None, ki: float | None = None, kd: float | None = None,
                  sample_time: float | None = None, preload: float = 0.0, **distribution):
-        super().__init__(model.params, sample_time=sample_time, preload=preload, **distribution)
+        params = getattr(model, "params", None)
+        if not isinstance(params, R4Params) or not callable(getattr(model, "task_space_terms", None)):
+            raise InvalidParameterError(f"model must be a task-space model (R4Params params and task_space_terms(x, "
+                                        f"xdot)), got {describe(model)}", "model")
+        super().__init__(params, sample_time=sample_time, preload=preload, **distribution)
         self.model = model
         p = self.params
-        mtot = float(getattr(model, "mtot", p.mtot))
+        mtot = real(getattr(model, "mtot", p.mtot), "model.mtot", low=0.0, low_open=True, unit="kg",
+                    error=InvalidParameterError)
         self.kp = check_gain(p.kp / mtot if kp is None else kp, "kp")
         self.ki = check_gain(p.ki / mtot if ki is None else ki, "ki")
         self.kd = check_gain(p.kd / mtot if kd is None else kd, "kd")
@@ -108,48 +119,63 @@ class ComputedTorque(Controller):
 
     def command(self, x, xdot, acceleration, t: float = 0.0) -> np.ndarray:
         """Γ = H(x)ᵀ·(M(x)·ẍ + c(x, ẋ) + g(x)) [N·m], (4,) (split by the controller's distribution, at
-        time t [s]): the torques that give the plate the acceleration ``acceleration`` at the state (x, ẋ),
-        if the model is right."""
-        x = np.asarray(x, dtype=float)
+        time t [s]): the torques that give the plate the acceleration ``acceleration`` (3,) at the state
+        (x, ẋ) (3,) each, if the model is right."""
+        x, v, acc = vector(x, 3, "x"), vector(xdot, 3, "xdot"), vector(acceleration, 3, "acceleration")
+        t = real(t, "t", unit="s")
         est = self._legs.evaluate(x, level=legs.JACOBIAN)
         jm = est[:, legs.JX:legs.JZ + 1]
-        f = self._force(tuple(x.tolist()), tuple(np.asarray(xdot, dtype=float).tolist()),
-                        tuple(np.asarray(acceleration, dtype=float).tolist()))
+        f = self._force(tuple(x.tolist()), tuple(v.tolist()), tuple(acc.tolist()))
         ok, ninv, measure = _sym3.inv_sym3(*_sym3.normal_matrix(np.ascontiguousarray(jm)), INVERSE_LIMIT)
         if not ok:
             legs.raise_parallel(measure)
         tau = np.empty(4)
-        distribute(est, ninv, *f, self.preload, np.array(self.law_gains()), _DISTRIBUTION, float(t), self.state, tau)
+        saved = self.state.copy()
+        distribute(est, ninv, *f, self.preload, np.array(self.law_gains()), _DISTRIBUTION, t, self.state, tau)
+        if not np.isfinite(tau).all():
+            self.state[:] = saved
+            finite_result(tau, "the torque Γ", xdot=v, acceleration=acc)
         return tau
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        q = np.asarray(q_measured, dtype=float)
+        t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         table, gains = self._legs.table, self.law_gains()
         mk = self._model_kernel
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
-            status, leg, side, x0, x1, x2, tau = law_tree(table, gains, self.state, float(t), q, reference.position,
-                                                          reference.acceleration, mk.table, mk.parameters, mk.index,
-                                                          mk.friction)
-            if status != legs.OK:
-                self._raise(status, leg, side, (x0, x1, x2), reference)
-            return tau
-        if self._simplified:
+            status, leg, side, x0, x1, x2, tau = checked_law_tree(table, gains, self.state, t, q, xd, vd, ad,
+                                                                  mk.table, mk.parameters, mk.index, mk.friction)
+        elif self._simplified:
             m = self.model
-            status, leg, side, x0, x1, x2, tau = law_simplified(table, gains, self.state, float(t), q,
-                                                                reference.position, reference.acceleration,
-                                                                m._legs.table, m.mtot, m.itot)
-            if status != legs.OK:
-                self._raise(status, leg, side, (x0, x1, x2), reference)
-            return tau
-        work = self._work
-        status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, self.state, q, reference.position,
-                                                                     reference.acceleration, work)
+            status, leg, side, x0, x1, x2, tau = checked_law_simplified(table, gains, self.state, t, q, xd, vd, ad,
+                                                                        m._legs.table, m.mtot, m.itot)
+        else:
+            status, leg, side, x0, x1, x2, tau = self._generic(t, q, xd, vd, ad, gains)
         if status != legs.OK:
-            self._raise(status, leg, MEASURED, (x0, x1, x2), reference)
-        f0, f1, f2 = self._force((x0, x1, x2), v, acc)
-        tau = np.empty(4)
-        distribute(work, ninv, f0, f1, f2, gains[4], np.array(gains), _DISTRIBUTION, float(t), self.state, tau)
+            self._fail(status, leg, side, (x0, x1, x2), q, xd, vd, ad, tau)
         return tau
+
+    def _generic(self, t, q, xd, vd, ad, gains):
+        """One sample on a model without compiled terms (its task_space_terms in Python)."""
+        bad = nonfinite_input(q, xd, vd, ad)
+        if bad >= 0:
+            return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+        saved = self.state.copy()
+        work = self._work
+        status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(self._legs.table, gains, self.state, q, xd, ad,
+                                                                     work)
+        if status != legs.OK:
+            return status, leg, MEASURED, x0, x1, x2, np.zeros(4)
+        try:
+            f0, f1, f2 = (float(f) for f in self._force((x0, x1, x2), v, acc))
+        except BaseException:
+            self.state[:] = saved
+            raise
+        tau = np.empty(4)
+        distribute(work, ninv, f0, f1, f2, gains[4], np.array(gains), _DISTRIBUTION, t, self.state, tau)
+        if not np.isfinite(tau).all():
+            self.state[:] = saved
+            return legs.NONFINITE, OUTPUT, MEASURED, x0, x1, x2, tau
+        return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
 #: where the distribution block starts in ComputedTorque.law_gains
@@ -220,3 +246,31 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction):
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + out[8]
     distribute(work, ninv, m0, m1, m2, gains[4], gains, _DISTRIBUTION, t, st, tau)
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
+
+
+@njit(cache=True)
+def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot):
+    """:func:`law_simplified` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
+    bad = nonfinite_input(q, xd, vd, ad)
+    if bad >= 0:
+        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+    saved = st.copy()
+    status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot)
+    if status == legs.OK and not all_finite(tau):
+        st[:] = saved
+        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
+    return status, i, side, x0, x1, x2, tau
+
+
+@njit(cache=True)
+def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction):
+    """:func:`law_tree` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
+    bad = nonfinite_input(q, xd, vd, ad)
+    if bad >= 0:
+        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+    saved = st.copy()
+    status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction)
+    if status == legs.OK and not all_finite(tau):
+        st[:] = saved
+        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
+    return status, i, side, x0, x1, x2, tau

@@ -16,11 +16,14 @@ from .base import (
     FK_ITERATIONS,
     FK_TOLERANCE,
     MEASURED,
+    OUTPUT,
     REFERENCE,
     Controller,
+    all_finite,
     check_gain,
     estimate,
     min_norm,
+    nonfinite_input,
     pid,
     split,
 )
@@ -102,11 +105,11 @@ class DualSpace(Controller):
         return self._kernel(DualSpace, DUAL_SPACE)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        status, leg, side, x0, x1, x2, tau = law(self._legs.table, self.law_gains(), self.state, float(t),
-                                                 np.asarray(q_measured, dtype=float), reference.position,
-                                                 reference.velocity, reference.acceleration)
+        t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
+        status, leg, side, x0, x1, x2, tau = checked_law(self._legs.table, self.law_gains(), self.state, t, q, xd, vd,
+                                                         ad)
         if status != legs.OK:
-            self._raise(status, leg, side, (x0, x1, x2), reference)
+            self._fail(status, leg, side, (x0, x1, x2), q, xd, vd, ad, tau)
         return tau
 
 
@@ -172,3 +175,19 @@ def law(table, gains, st, t, q, xd, vd, ad):
             tau[i] = tau[i] + kffa * qdd
     split(work, tau, preload, gains, _DISTRIBUTION, t, st)  # the strategy acts on the whole torque
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
+
+
+@njit(cache=True)
+def checked_law(table, gains, st, t, q, xd, vd, ad):
+    """:func:`law` as compute() runs it: a non-finite argument gives status NONFINITE and its index in
+    base.ARGUMENTS as ``leg`` (state untouched); a non-finite Γ gives NONFINITE, leg base.OUTPUT, and the
+    state as it was before the sample."""
+    bad = nonfinite_input(q, xd, vd, ad)
+    if bad >= 0:
+        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+    saved = st.copy()
+    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad)
+    if status == legs.OK and not all_finite(tau):
+        st[:] = saved
+        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
+    return status, i, side, x0, x1, x2, tau

@@ -6,12 +6,13 @@ import numpy as np
 from numba import njit
 
 from .. import legs
+from .._validate import array, describe
 from ..errors import InvalidParameterError
 from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import JOINT_PID, REFERENCE, Controller, check_gain
+from .base import JOINT_PID, OUTPUT, REFERENCE, Controller, all_finite, check_gain, nonfinite_input
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -86,11 +87,10 @@ class JointPID(Controller):
         return self._kernel(JointPID, JOINT_PID)
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
-        status, leg, tau = law(self._legs.table, self.law_gains(), self.state, float(t),
-                               np.asarray(q_measured, dtype=float), reference.position, reference.velocity,
-                               reference.acceleration)
+        t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
+        status, leg, tau = checked_law(self._legs.table, self.law_gains(), self.state, t, q, xd, vd, ad)
         if status != legs.OK:
-            self._raise(status, leg, REFERENCE, None, reference)
+            self._fail(status, leg, REFERENCE, None, q, xd, vd, ad, tau)
         return tau
 
 
@@ -121,11 +121,22 @@ def law(table, gains, st, t, q, xd, vd, ad):
     return legs.OK, -1, tau
 
 
+@njit(cache=True)
+def checked_law(table, gains, st, t, q, xd, vd, ad):
+    """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law): (status, leg, Γ)."""
+    bad = nonfinite_input(q, xd, vd, ad)
+    if bad >= 0:
+        return legs.NONFINITE, bad, np.zeros(4)
+    saved = st.copy()
+    status, i, tau = law(table, gains, st, t, q, xd, vd, ad)
+    if status == legs.OK and not all_finite(tau):
+        st[:] = saved
+        return legs.NONFINITE, OUTPUT, tau
+    return status, i, tau
+
+
 def _per_motor(value, name: str) -> tuple[float, ...]:
-    try:
-        arr = None if isinstance(value, bool) else np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape not in ((), (N_LEGS,)):
-        raise InvalidParameterError(f"gain {name} must be a number or {N_LEGS} numbers, got {value!r}", name)
+    arr = array(value, f"gain {name}", error=InvalidParameterError)
+    if arr.shape not in ((), (N_LEGS,)):
+        raise InvalidParameterError(f"gain {name} must be a number or {N_LEGS} numbers, got {describe(value)}", name)
     return tuple(check_gain(float(v), name) for v in np.broadcast_to(arr, (N_LEGS,)))

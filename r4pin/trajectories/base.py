@@ -7,9 +7,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validate import as_times
+from .._validate import as_times, describe, vector
+from ..errors import InvalidInputError
 
-__all__ = ["Trajectory", "TrajectorySample", "G"]
+__all__ = ["Trajectory", "TrajectorySample", "G", "as_reference", "reference_vectors"]
 
 #: Standard gravity [m/s²], the unit "G" of the paper's accelerations.
 G = 9.81
@@ -25,6 +26,26 @@ class TrajectorySample(NamedTuple):
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+
+def as_reference(value) -> TrajectorySample:
+    """``value`` as a TrajectorySample: one already, anything with ``position``, ``velocity`` and
+    ``acceleration``, or a sequence of those three (InvalidInputError otherwise; entries unchecked)."""
+    if isinstance(value, TrajectorySample):
+        return value
+    if all(hasattr(value, n) for n in TrajectorySample._fields):
+        return TrajectorySample(value.position, value.velocity, value.acceleration)
+    if isinstance(value, (tuple, list)) and len(value) == 3:
+        return TrajectorySample(*value)
+    raise InvalidInputError(f"reference must be a TrajectorySample (position, velocity, acceleration), got "
+                            f"{describe(value)}")
+
+
+def reference_vectors(reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One reference sample as three finite (3,) float arrays x_d [m], ẋ_d [m/s], ẍ_d [m/s²]."""
+    r = as_reference(reference)
+    return (vector(r.position, 3, "reference.position"), vector(r.velocity, 3, "reference.velocity"),
+            vector(r.acceleration, 3, "reference.acceleration"))
 
 
 class Trajectory(ABC):
