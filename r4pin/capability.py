@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_points
+from ._validate import array, as_points, describe, real, robot, scalar, vector, whole
 from .errors import InvalidInputError, InvalidParameterError
 from .params import N_LEGS, R4Params
 from .simplified import TaskSpaceTerms
@@ -168,9 +168,8 @@ class Capability:
     def contains(self, xddot, tolerance: float = 1e-9) -> bool:
         """True if the plate acceleration ``xddot`` (3,) [m/s²] is reachable (within
         ``tolerance`` [m/s²] of A)."""
-        a = as_points(xddot, 3, "xddot")
-        if a.shape != (3,):
-            raise InvalidInputError(f"xddot must have shape (3,), got {a.shape}")
+        a = vector(xddot, 3, "xddot")
+        tolerance = real(tolerance, "tolerance", low=0.0, unit="m/s²")
         return bool(np.all(self.acceleration_normals @ a <= self.acceleration_offsets + tolerance))
 
     def summary(self) -> dict:
@@ -205,26 +204,26 @@ def torque_bounds(params: R4Params, limits=None, failed=()) -> np.ndarray:
         InvalidParameterError: a bound is negative or not finite, a motor index is not
             0..3 or repeated, or fewer than three motors work.
     """
+    params = robot(params, error=InvalidParameterError)
     if limits is None:
         b = np.full(N_LEGS, float(params.torque_limit))
     else:
-        try:
-            arr = None if isinstance(limits, bool) else np.asarray(limits, dtype=float)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.shape not in ((), (N_LEGS,)) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        arr = array(limits, "limits", error=InvalidParameterError)
+        if arr.shape not in ((), (N_LEGS,)) or np.any(arr < 0):
             raise InvalidParameterError(f"limits must be a number or {N_LEGS} finite numbers >= 0 [N·m], "
-                                        f"got {limits!r}", "limits")
+                                        f"got {describe(limits)}", "limits")
         b = np.array(np.broadcast_to(arr, (N_LEGS,)), dtype=float)
-    failed = (failed,) if isinstance(failed, (int, np.integer)) and not isinstance(failed, bool) else failed
+    single = scalar(failed)
+    if single is not None:
+        failed = (failed,)
     try:
-        idx = [int(i) for i in failed]
-        ok = all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in failed)
-    except (TypeError, ValueError):
-        ok = False
-    if not ok or any(not 0 <= i < N_LEGS for i in idx) or len(set(idx)) != len(idx):
-        raise InvalidParameterError(f"failed must be distinct motor indices in 0..{N_LEGS - 1}, got {failed!r}",
-                                    "failed")
+        idx = [whole(i, "failed", low=0, high=N_LEGS - 1, error=InvalidParameterError) for i in failed]
+    except (TypeError, InvalidParameterError) as exc:  # not iterable, or not motor indices
+        raise InvalidParameterError(f"failed must be distinct motor indices in 0..{N_LEGS - 1}, got "
+                                    f"{describe(failed)}", "failed") from exc
+    if isinstance(failed, (str, bytes)) or len(set(idx)) != len(idx):
+        raise InvalidParameterError(f"failed must be distinct motor indices in 0..{N_LEGS - 1}, got "
+                                    f"{describe(failed)}", "failed")
     b[idx] = 0.0
     if np.count_nonzero(b) < 3:
         raise InvalidParameterError(f"at least 3 motors need a torque bound > 0 to move the plate in 3-D, got "
@@ -300,10 +299,8 @@ def capability_from_terms(terms: TaskSpaceTerms, limits, x=None, xdot=None) -> C
     """:class:`Capability` from one state's task-space terms (M, c, g, Jm) and bounds ``limits``
     (4,) [N·m] (e.g. :func:`torque_bounds`); ``x``, ``xdot`` are only recorded."""
     b = _bounds_array(limits)
-    mass, jm = np.asarray(terms.mass, dtype=float), np.asarray(terms.jm, dtype=float)
-    if mass.shape != (3, 3) or jm.shape != (N_LEGS, 3):
-        raise InvalidInputError(f"terms must be one state's (mass (3, 3), jm (4, 3)), got {mass.shape}, {jm.shape}")
-    w = np.asarray(terms.bias, dtype=float) + np.asarray(terms.gravity, dtype=float)
+    mass, bias, gravity, jm = _terms(terms, ())
+    w = bias + gravity
     normals, offsets, valid = zonotope_facets(jm, b)
     normals, offsets = _unique(normals[valid], offsets[valid])
     acc_n, acc_d = to_acceleration(normals, offsets, mass, w)
@@ -315,7 +312,7 @@ def capability_from_terms(terms: TaskSpaceTerms, limits, x=None, xdot=None) -> C
     margin, mn_margin = float(np.min(acc_d)), float(np.min(mn_d))
     zero = np.zeros(3)
     return Capability(
-        x=_vec(x, zero), xdot=_vec(xdot, zero), limits=b, mass=mass.copy(), bias=w, jm=jm.copy(),
+        x=_vec(x, zero, "x"), xdot=_vec(xdot, zero, "xdot"), limits=b, mass=mass.copy(), bias=w, jm=jm.copy(),
         force_normals=normals, force_offsets=offsets, acceleration_normals=acc_n, acceleration_offsets=acc_d,
         torque_vertices=tau_v, acceleration_vertices=acc_v, isotropic=max(margin, 0.0), margin=margin,
         best=float(norms[k]), best_direction=acc_v[k] / norms[k] if norms[k] > 0 else zero,
@@ -354,8 +351,8 @@ def capability_field(terms: TaskSpaceTerms, limits) -> CapabilityField:
     """Isotropic radius, margin, best-direction maximum and 2-norm-split radius [m/s²] for a batch
     of task-space terms (mass (..., 3, 3), bias, gravity (..., 3), jm (..., 4, 3)), vectorised."""
     b = _bounds_array(limits)
-    mass, jm = np.asarray(terms.mass, dtype=float), np.asarray(terms.jm, dtype=float)
-    w = np.asarray(terms.bias, dtype=float) + np.asarray(terms.gravity, dtype=float)
+    mass, bias, gravity, jm = _terms(terms, (Ellipsis,))
+    w = bias + gravity
     _, d = to_acceleration(*zonotope_facets(jm, b)[:2], mass, w)
     margin = np.min(d, axis=-1)
     _, dm = to_acceleration(*min_norm_facets(jm, b), mass, w)
@@ -376,14 +373,30 @@ def model_params(model) -> R4Params:
 
 
 def _bounds_array(limits) -> np.ndarray:
-    try:
-        b = np.asarray(limits, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"limits must be 4 numbers [N·m], got {limits!r}", "limits") from exc
-    if b.shape != (N_LEGS,) or not np.all(np.isfinite(b)) or np.any(b < 0) or np.count_nonzero(b) < 3:
+    b = array(limits, "limits", (N_LEGS,), error=InvalidParameterError)
+    if np.any(b < 0) or np.count_nonzero(b) < 3:
         raise InvalidParameterError(f"limits must be 4 finite numbers >= 0, at least 3 of them > 0 [N·m], "
-                                    f"got {limits!r}", "limits")
+                                    f"got {describe(limits)}", "limits")
     return b
+
+
+def _terms(terms, lead: tuple):
+    """(mass (..., 3, 3), bias, gravity (..., 3), jm (..., 4, 3)) of task-space terms, finite, one batch shape."""
+    if not all(hasattr(terms, n) for n in ("mass", "bias", "gravity", "jm")):
+        raise InvalidInputError(f"terms must be task-space terms (mass, bias, gravity, jm), got {describe(terms)}")
+    mass = array(terms.mass, "terms.mass", lead + (3, 3))
+    bias, gravity = array(terms.bias, "terms.bias", lead + (3,)), array(terms.gravity, "terms.gravity", lead + (3,))
+    jm = array(terms.jm, "terms.jm", lead + (N_LEGS, 3))
+    batch = mass.shape[:-2]
+    if bias.shape[:-1] != batch or gravity.shape[:-1] != batch or jm.shape[:-2] != batch:
+        raise InvalidInputError(f"terms must share one batch shape, got mass {mass.shape}, bias {bias.shape}, "
+                                f"gravity {gravity.shape}, jm {jm.shape}")
+    scale = np.max(np.abs(mass), axis=(-2, -1), keepdims=True)
+    unit = mass / np.where(scale > 0, scale, 1.0)
+    if not (np.allclose(unit, np.swapaxes(unit, -1, -2), rtol=0.0, atol=1e-9)
+            and np.all(np.linalg.eigvalsh(unit) > 1e-12)):
+        raise InvalidInputError(f"terms.mass must be symmetric positive definite, got {describe(mass)}")
+    return mass, bias, gravity, jm
 
 
 def _unique(normals: np.ndarray, offsets: np.ndarray):
@@ -396,12 +409,13 @@ def _unique(normals: np.ndarray, offsets: np.ndarray):
 
 
 def _unit(direction, name: str) -> np.ndarray:
-    u = as_points(direction, 3, name)
-    norm = float(np.linalg.norm(u)) if u.shape == (3,) else 0.0
-    if u.shape != (3,) or norm == 0.0:
+    u = vector(direction, 3, name)
+    u = u / np.max(np.abs(u)) if np.any(u) else u  # no overflow in the norm
+    norm = float(np.linalg.norm(u))
+    if norm == 0.0:
         raise InvalidInputError(f"{name} must be a non-zero vector of shape (3,), got {direction!r}")
     return u / norm
 
 
-def _vec(value, default: np.ndarray) -> np.ndarray:
-    return default.copy() if value is None else np.array(value, dtype=float).reshape(3)
+def _vec(value, default: np.ndarray, name: str) -> np.ndarray:
+    return default.copy() if value is None else vector(value, 3, name).copy()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_points
+from ._validate import real, vector, whole
 from .capability import STANDARD_GRAVITY, model_params, to_acceleration, torque_bounds
 from .errors import InvalidInputError, InvalidParameterError
 from .kinematics import inverse_jacobian_derivative_times_velocity
@@ -81,7 +81,8 @@ class LockedCapability:
 
     def contains(self, xddot, tolerance: float = 1e-9) -> bool:
         """True if ``xddot`` (3,) [m/s²] lies on P and in the polygon (within ``tolerance`` [m/s²])."""
-        a = as_points(xddot, 3, "xddot")
+        a = vector(xddot, 3, "xddot")
+        tolerance = real(tolerance, "tolerance", low=0.0, unit="m/s²")
         on_plane = abs(self.plane_normal @ a - self.plane_offset) <= tolerance
         return bool(on_plane and np.all(self.normals @ a <= self.offsets + tolerance))
 
@@ -101,17 +102,13 @@ def locked_capability(model, x=None, xdot=None, *, locked: int, limits=None) -> 
         moves the locked joint; UnreachableError, SingularityError: x out of reach or singular.
     """
     params = model_params(model)
-    if isinstance(locked, bool) or not isinstance(locked, (int, np.integer)) or not 0 <= locked < N_LEGS:
-        raise InvalidParameterError(f"locked must be a motor index in 0..3, got {locked!r}", "locked")
-    k = int(locked)
+    k = whole(locked, "locked", low=0, high=N_LEGS - 1, error=InvalidParameterError)
     others = [i for i in range(N_LEGS) if i != k]
     b = torque_bounds(params, limits)
     if np.any(b[others] <= 0):
         raise InvalidParameterError(f"the three motors other than {k} need bounds > 0, got {b.tolist()}", "limits")
-    x = np.array(params.home, dtype=float) if x is None else as_points(x, 3, "x")
-    xdot = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")
-    if x.shape != (3,) or xdot.shape != (3,):
-        raise InvalidInputError(f"x and xdot must have shape (3,), got {x.shape} and {xdot.shape}")
+    x = np.array(params.home, dtype=float) if x is None else vector(x, 3, "x")
+    xdot = np.zeros(3) if xdot is None else vector(xdot, 3, "xdot")
     terms = model.task_space_terms(x, xdot)
     mass, jm = np.asarray(terms.mass), np.asarray(terms.jm)
     w = np.asarray(terms.bias) + np.asarray(terms.gravity)

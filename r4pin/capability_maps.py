@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import legs
+from ._validate import array, choice, describe, real, vector, whole
 from .capability import STANDARD_GRAVITY, CapabilityField, capability_field, model_params, torque_bounds
 from .errors import InvalidInputError, InvalidParameterError
 from .kinematics import workspace_status
@@ -41,6 +42,8 @@ FAILURE_CASES: dict[str, tuple[int, ...]] = {"4 motors": (), **{f"motor {k} fail
 #: the paper's workspace cylinder (as the project's fidelity study): radius [m], z range [m]
 WORKSPACE_RADIUS = 0.3
 WORKSPACE_Z = (-0.6, -0.5)
+#: Most grid points per axis (a map holds up to MAX_GRID² states)
+MAX_GRID = 2000
 
 
 @dataclass(frozen=True)
@@ -122,8 +125,10 @@ def reachable_mask(points, params) -> np.ndarray:
 
 def workspace_grid(n: int = 11, layers: int = 3, radius: float = WORKSPACE_RADIUS, z=WORKSPACE_Z) -> np.ndarray:
     """(k, 3) regular grid points of the workspace cylinder (n×n in x–y, ``layers`` heights) [m]."""
-    if not (isinstance(n, int) and n >= 2 and isinstance(layers, int) and layers >= 1):
-        raise InvalidParameterError(f"n must be an int >= 2 and layers an int >= 1, got {n!r}, {layers!r}", "n")
+    n = whole(n, "n", low=2, high=MAX_GRID, error=InvalidParameterError)
+    layers = whole(layers, "layers", low=1, high=MAX_GRID, error=InvalidParameterError)
+    radius = real(radius, "radius", low=0.0, low_open=True, unit="m", error=InvalidParameterError)
+    z = array(z, "z", (2,), error=InvalidParameterError)
     axis = np.linspace(-radius, radius, n)
     heights = np.linspace(z[0], z[1], layers) if layers > 1 else np.array([0.5 * (z[0] + z[1])])
     gx, gy, gz = np.meshgrid(axis, axis, heights, indexing="ij")
@@ -148,18 +153,13 @@ def capability_slice(model, plane: str = "xy", offset: float = -0.55, n: int = 4
             (default :data:`FAILURE_CASES`).
     """
     params = model_params(model)
-    if plane not in ("xy", "xz"):
-        raise InvalidParameterError(f"plane must be 'xy' or 'xz', got {plane!r}", "plane")
-    if not isinstance(n, int) or isinstance(n, bool) or n < 2:
-        raise InvalidParameterError(f"n must be a whole number >= 2, got {n!r}", "n")
+    choice(plane, "plane", ("xy", "xz"), error=InvalidParameterError)
+    n = whole(n, "n", low=2, high=MAX_GRID, error=InvalidParameterError)
     if span is None:
         span = ((-0.4, 0.4), (-0.4, 0.4)) if plane == "xy" else ((-0.4, 0.4), (-0.8, -0.2))
-    try:
-        (a0, b0), (a1, b1) = ((float(a), float(b)) for a, b in span)
-        offset = float(offset)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"span must be ((lo, hi), (lo, hi)) [m], got {span!r}", "span") from exc
-    if not (np.isfinite([a0, b0, a1, b1, offset]).all() and a0 < b0 and a1 < b1):
+    (a0, b0), (a1, b1) = array(span, "span", (2, 2), error=InvalidParameterError).tolist()
+    offset = real(offset, "offset", unit="m", error=InvalidParameterError)
+    if not (a0 < b0 and a1 < b1):
         raise InvalidParameterError(f"span must hold finite (lo < hi) pairs and offset a finite number, "
                                     f"got {span!r}, {offset!r}", "span")
     axis0, axis1 = np.linspace(a0, b0, n), np.linspace(a1, b1, n)
@@ -192,9 +192,7 @@ def capability_statistics(model, points=None, xdot=None, limits=None, failures: 
         single failures; absent if there are none), "reachable": (used, sampled)}.
     """
     params = model_params(model)
-    sample = workspace_grid() if points is None else np.asarray(points, dtype=float)
-    if sample.ndim != 2 or sample.shape[1] != 3 or not np.all(np.isfinite(sample)):
-        raise InvalidInputError(f"points must be a finite (k, 3) array [m], got shape {sample.shape}")
+    sample = workspace_grid() if points is None else array(points, "points", (None, 3))
     pts = sample[reachable_mask(sample, params)]
     if len(pts) == 0:
         raise InvalidInputError("none of the points is reachable and non-singular")
@@ -212,8 +210,8 @@ def capability_statistics(model, points=None, xdot=None, limits=None, failures: 
 def _cases(failures: dict | None) -> dict:
     cases = FAILURE_CASES if failures is None else failures
     if not isinstance(cases, dict) or not cases:
-        raise InvalidParameterError(f"failures must be a non-empty dict label → failed motors, got {failures!r}",
-                                    "failures")
+        raise InvalidParameterError(f"failures must be a non-empty dict label → failed motors, got "
+                                    f"{describe(failures)}", "failures")
     return cases
 
 
@@ -221,9 +219,7 @@ def _fields(model, points: np.ndarray, xdot, limits, failures) -> dict[str, Capa
     params = model_params(model)
     cases = _cases(failures)
     bounds = {label: torque_bounds(params, limits, failed) for label, failed in cases.items()}
-    v = np.zeros(3) if xdot is None else np.asarray(xdot, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise InvalidInputError(f"xdot must be a finite (3,) velocity [m/s], got {xdot!r}")
+    v = np.zeros(3) if xdot is None else vector(xdot, 3, "xdot")
     if len(points) == 0:
         empty = np.zeros(0)
         return {label: CapabilityField(empty, empty, empty, empty) for label in cases}

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_points
+from ._validate import array, describe, finite_result, flag, real, scalar, vector
 from .distribution_kernels import distribute_kernel, split_kernel
 from .errors import InvalidInputError, InvalidParameterError, R4Error
 from .params import N_LEGS
@@ -103,22 +103,22 @@ class Strategy:
     preload_reference: float = 0.0
 
     def __post_init__(self):
-        try:
-            kind = DistributionKind(self.kind)
-        except ValueError as exc:
-            raise InvalidParameterError(f"kind must be one of {[k.name for k in DistributionKind]}, "
-                                        f"got {self.kind!r}", "kind") from exc
+        kinds = [int(k) for k in DistributionKind]
+        if isinstance(self.kind, DistributionKind):
+            kind = self.kind
+        elif scalar(self.kind) is not None and scalar(self.kind) in kinds:
+            kind = DistributionKind(int(scalar(self.kind)))
+        else:
+            raise InvalidParameterError(f"kind must be one of {[k.name for k in DistributionKind]} ({kinds}), "
+                                        f"got {describe(self.kind)}", "kind")
         object.__setattr__(self, "kind", kind)
         lower = per_motor(self.preload_min, "preload_min")
         if kind != DistributionKind.PRELOAD and np.any(lower):
             raise InvalidParameterError("preload_min applies to the PRELOAD strategy only", "preload_min")
         object.__setattr__(self, "preload_min", tuple(lower.tolist()) if np.ndim(self.preload_min) else
                            float(self.preload_min))
-        ref = self.preload_reference
-        if isinstance(ref, bool) or not isinstance(ref, (int, float)) or not math.isfinite(ref):
-            raise InvalidParameterError(f"preload_reference must be a finite number [N·m], got {ref!r}",
-                                        "preload_reference")
-        object.__setattr__(self, "preload_reference", float(ref))
+        ref = real(self.preload_reference, "preload_reference", unit="N·m", error=InvalidParameterError)
+        object.__setattr__(self, "preload_reference", ref)
 
     @classmethod
     def min_2_norm(cls) -> Strategy:
@@ -184,13 +184,10 @@ def distribute(strategy: Strategy, jm, force, limits, *, previous: float | None 
         limits, or τmin above a bound. A singular Jm is not an error: status SINGULAR.
     """
     if not isinstance(strategy, Strategy):
-        raise InvalidInputError(f"strategy must be a Strategy, got {type(strategy).__name__}")
-    jm = as_points(jm, 3, "jm")
-    if jm.shape != (N_LEGS, 3):
-        raise InvalidInputError(f"jm must have shape (4, 3), got {jm.shape}")
-    force = as_points(force, 3, "force")
-    if force.shape != (3,):
-        raise InvalidInputError(f"force must have shape (3,), got {force.shape}")
+        raise InvalidInputError(f"strategy must be a Strategy, got {describe(strategy)}")
+    jm = np.ascontiguousarray(array(jm, "jm", (N_LEGS, 3)))
+    force = vector(force, 3, "force")
+    strict = flag(strict, "strict")
     upper = per_motor(limits, "limits")
     if np.count_nonzero(upper) < 3:
         raise InvalidParameterError(f"limits: at least 3 motors need a bound > 0, got {upper.tolist()}", "limits")
@@ -200,11 +197,12 @@ def distribute(strategy: Strategy, jm, force, limits, *, previous: float | None 
                                     "preload_min")
     if previous is None:
         previous = math.nan
-    elif isinstance(previous, bool) or not isinstance(previous, (int, float)) or not math.isfinite(previous):
-        raise InvalidInputError(f"previous must be a finite number [N·m] or None, got {previous!r}")
+    else:
+        previous = real(previous, "previous", unit="N·m")
     tau, n = np.zeros(N_LEGS), np.zeros(N_LEGS)
-    status, lam = distribute_kernel(int(strategy.kind), np.ascontiguousarray(jm), force, upper, lower,
-                                    strategy.preload_reference, float(previous), tau, n)
+    status, lam = distribute_kernel(int(strategy.kind), jm, force, upper, lower, strategy.preload_reference,
+                                    float(previous), tau, n)
+    finite_result(tau, "the distributed torques", force=force, jm=jm)
     working = upper > 0
     result = TorqueDistribution(tau, float(lam), n, DistributionStatus(status),
                                 float(np.max(np.abs(tau[working]) / upper[working])))
@@ -217,11 +215,8 @@ def distribute(strategy: Strategy, jm, force, limits, *, previous: float | None 
 
 def per_motor(value, name: str) -> np.ndarray:
     """(4,) non-negative finite bounds from one number or four; InvalidParameterError naming ``name``."""
-    try:
-        arr = None if isinstance(value, bool) else np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape not in ((), (N_LEGS,)) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+    arr = array(value, name, error=InvalidParameterError)
+    if arr.shape not in ((), (N_LEGS,)) or np.any(arr < 0):
         raise InvalidParameterError(f"{name} must be a number or {N_LEGS} finite numbers >= 0 [N·m], "
-                                    f"got {value!r}", name)
+                                    f"got {describe(value)}", name)
     return np.array(np.broadcast_to(arr, (N_LEGS,)), dtype=float)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_points
+from ._validate import array, as_points, describe, finite_result, robot
 from .errors import InvalidInputError
 from .kinematics import elbow_positions, inverse_jacobian, inverse_kinematics, leg_geometry, null_space
 from .params import N_LEGS, R4Params
@@ -51,7 +51,13 @@ class InternalLoad:
 
     def summary(self, window=None) -> dict:
         """Peak and RMS of |λ| [N·m], peak |tension| [N], peak share, final λ, over ``window`` (t0, t1) [s]."""
-        keep = np.ones(len(self.t), dtype=bool) if window is None else (self.t >= window[0]) & (self.t <= window[1])
+        if window is None:
+            keep = np.ones(len(self.t), dtype=bool)
+        else:
+            w = array(window, "window", (2,))
+            keep = (self.t >= w[0]) & (self.t <= w[1])
+        if not keep.any():
+            raise InvalidInputError(f"window {describe(window)} holds no sample")
         lam = self.preload[keep]
         return {"peak_preload": float(np.max(np.abs(lam))), "rms_preload": float(np.sqrt(np.mean(lam**2))),
                 "final_preload": float(lam[-1]), "peak_tension": float(np.max(np.abs(self.tension[keep]))),
@@ -66,11 +72,13 @@ def forearm_tension(x, tau, params: R4Params) -> np.ndarray:
     tau = as_points(tau, N_LEGS, "tau")
     if x.shape[:-1] != tau.shape[:-1]:
         raise InvalidInputError(f"x and tau must share their leading shape, got {x.shape} and {tau.shape}")
-    g = leg_geometry(params)
+    g = leg_geometry(robot(params))
     q = inverse_kinematics(x, params)
     d = x[..., None, :] + g.plate_offsets - elbow_positions(q, params)  # C_i − B_i
     jm = inverse_jacobian(x, params, q=q)
-    return -tau * np.einsum("...ij,...ij->...i", jm, d) / g.forearm_lengths
+    tension = -tau * np.einsum("...ij,...ij->...i", jm, d) / g.forearm_lengths
+    finite_result(tension, "the forearm tension", tau=tau)
+    return tension
 
 
 def internal_load(result, params: R4Params | None = None) -> InternalLoad:
@@ -83,10 +91,11 @@ def internal_load(result, params: R4Params | None = None) -> InternalLoad:
     """
     x, tau = getattr(result, "x", None), getattr(result, "tau", None)
     if x is None or tau is None or getattr(result, "metadata", None) is None:
-        raise InvalidInputError(f"result must be a SimulationResult, got {type(result).__name__}")
-    params = result.metadata.plant_params if params is None else params
-    if not isinstance(params, R4Params):
-        raise InvalidInputError(f"params must be an R4Params, got {type(params).__name__}")
+        raise InvalidInputError(f"result must be a SimulationResult, got {describe(result)}")
+    params = robot(result.metadata.plant_params if params is None else params)
+    x, tau = array(x, "result.x", (None, 3)), array(tau, "result.tau", (None, N_LEGS))
+    if len(x) != len(tau):
+        raise InvalidInputError(f"result.x and result.tau must have as many samples, got {x.shape} and {tau.shape}")
     n = null_space(inverse_jacobian(x, params))
     lam = np.einsum("ki,ki->k", n, tau)
     internal = lam[:, None] * n

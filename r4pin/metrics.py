@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import array, check_finite, describe, finite_result
 from .errors import InvalidInputError
 from .results import SimulationResult
 
@@ -115,30 +116,33 @@ def metrics(result: SimulationResult, window=None, stop_times=None) -> TrackingM
     Raises:
         InvalidInputError: an empty window, or a stop time outside the run.
     """
+    if not isinstance(result, SimulationResult):
+        raise InvalidInputError(f"result must be a SimulationResult, got {describe(result)}")
     t = result.t
     if len(t) == 0:
         raise InvalidInputError("the result holds no samples")
+    for name in ("t", "x_desired", "x", "tau"):
+        check_finite(getattr(result, name), f"result.{name}")
     if window is None:
         mask = np.ones(len(t), dtype=bool)
     else:
-        try:
-            t0, t1 = (float(v) for v in window)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"window must be (t0, t1) in seconds, got {window!r}") from exc
+        w = array(window, "window", (2,))
+        t0, t1 = float(w[0]), float(w[1])
         mask = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
         if not mask.any():
             raise InvalidInputError(f"window [{t0}, {t1}] s holds no sample of the run [{t[0]}, {t[-1]}] s")
-    e = 1e3 * result.error[mask]
-    xd = 1e3 * result.x_desired[mask]
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = 1e3 * result.error[mask]
+        xd = 1e3 * result.x_desired[mask]
     tau = result.tau[mask]
-    ref_ptp = np.ptp(xd, axis=0)
-    err_ptp = np.ptp(e, axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        ref_ptp = np.ptp(xd, axis=0)
+        err_ptp = np.ptp(e, axis=0)
         pct = np.where(ref_ptp > 1e-9, 100.0 * err_ptp / ref_ptp, np.nan)
     limit = result.metadata.plant_params.torque_limit
     stops = errors = None
     if stop_times is not None:
-        stops = np.atleast_1d(np.asarray(stop_times, dtype=float))
+        stops = np.atleast_1d(array(stop_times, "stop_times")).reshape(-1)
         dt = result.metadata.options.sample_time
         idx = np.clip(np.searchsorted(t, stops), 1, len(t) - 1)
         idx = np.where(np.abs(t[idx - 1] - stops) <= np.abs(t[idx] - stops), idx - 1, idx)
@@ -146,12 +150,17 @@ def metrics(result: SimulationResult, window=None, stop_times=None) -> TrackingM
         if far.any():
             raise InvalidInputError(f"stop time {stops[far][0]} s lies outside the run [{t[0]}, {t[-1]}] s")
         errors = 1e3 * result.error[idx]
+    with np.errstate(over="ignore", invalid="ignore"):
+        rmse = np.sqrt(np.mean(e**2, axis=0))
+        rmse_norm = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+    finite_result((e, rmse, np.array(rmse_norm), ref_ptp, tau), "the metrics", error=result.error[mask],
+                  x_desired=result.x_desired[mask], tau=tau)
     return TrackingMetrics(
         window=(float(t[mask][0]), float(t[mask][-1])),
         samples=int(mask.sum()),
         error_peaks=np.column_stack([e.min(axis=0), e.max(axis=0)]),
-        rmse=np.sqrt(np.mean(e**2, axis=0)),
-        rmse_norm=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))),
+        rmse=rmse,
+        rmse_norm=rmse_norm,
         reference_peak_to_peak=ref_ptp,
         peak_to_peak_percent=pct,
         torque_peaks=np.column_stack([tau.min(axis=0), tau.max(axis=0)]),

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from . import legs
-from ._validate import as_points
+from ._validate import as_points, robot
 from .errors import InvalidInputError
 from .legs import Legs
 from .params import N_LEGS, R4Params
@@ -63,7 +63,7 @@ def assemble_tree(params: R4Params, x, xdot=None):
     v = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")
     if v.shape != (3,):
         raise InvalidInputError(f"assemble_tree takes one plate velocity of shape (3,), got {v.shape}")
-    out = Legs(params).evaluate(x, v, level=legs.TREE)
+    out = Legs(robot(params)).evaluate(x, v, level=legs.TREE)
     q = np.concatenate([out[:, legs.Q], out[:, [legs.SWING, legs.TILT]].ravel(), x])
     if xdot is None:
         return q
