@@ -12,12 +12,11 @@ The plate stops at the end of every move (pick or place); dwell times are not co
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
-from .._validate import as_points
+from .._validate import real, vector
 from ..errors import InvalidParameterError
 from ..trajectories import PickAndPlace
 from .paths import BlendedPolyline, GeometricPath, LiftedMove, SplinePath
@@ -69,12 +68,14 @@ def adept_cycle(center=(0.0, 0.0, -0.55), blend: float = ADEPT_BLEND, lift: floa
         lift, across: [m], > 0.
         direction: (2,) X–Y direction of the stroke (normalised here).
     """
-    c = as_points(center, 3, "center")
-    d = as_points(direction, 2, "direction")
-    for name, v in (("lift", lift), ("across", across)):
-        if not (math.isfinite(v) and v > 0):
-            raise InvalidParameterError(f"{name} must be a finite number > 0 [m], got {v!r}", name)
-    if c.shape != (3,) or d.shape != (2,) or np.linalg.norm(d) == 0:
+    err = InvalidParameterError
+    c = vector(center, 3, "center", error=err)
+    d = vector(direction, 2, "direction", error=err)
+    lift = real(lift, "lift", low=0.0, low_open=True, unit="m", error=err)
+    across = real(across, "across", low=0.0, low_open=True, unit="m", error=err)
+    blend = real(blend, "blend", low=0.0, unit="m", error=err)
+    d = d / np.max(np.abs(d)) if np.any(d) else d
+    if np.linalg.norm(d) == 0:
         raise InvalidParameterError("center must be (3,) and direction a non-zero (2,) vector", "direction")
     u = np.array([*(d / np.linalg.norm(d)), 0.0])
     up = np.array([0.0, 0.0, lift])

@@ -16,11 +16,11 @@ paper's moves), and :attr:`TimedMove.cap_active` says whether it ever binds else
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import choice, describe, real, whole
 from ..capability import STANDARD_GRAVITY, model_params, torque_bounds
 from ..errors import InvalidParameterError, R4Error
 from .coefficients import SPLITS, terms_function
@@ -31,6 +31,8 @@ __all__ = ["TimingDependencyError", "InfeasiblePathError", "TimedMove", "CycleTi
 
 #: Upper bound on ṡ² [1/s²] imposed on every move (see the module docstring)
 SPEED_CAP = 1e6
+#: Most grid segments of time_optimal (each is a small LP per constraint)
+MAX_GRID = 100_000
 
 
 class TimingDependencyError(R4Error, ImportError):
@@ -183,16 +185,15 @@ def time_optimal(model, path, *, limits=None, failed=(), split: str = "exact", g
             motors cannot hold the plate somewhere on the path) or toppra failed; TimingDependencyError.
     """
     params = model_params(model)
-    if split not in SPLITS:
-        raise InvalidParameterError(f"split must be one of {SPLITS}, got {split!r}", "split")
-    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
-        raise InvalidParameterError(f"grid must be a whole number >= 2, got {grid!r}", "grid")
-    if not (isinstance(margin, (int, float)) and math.isfinite(margin) and 0 <= margin < 1):
-        raise InvalidParameterError(f"margin must be a number in [0, 1), got {margin!r}", "margin")
-    if motor_speed is not None and not (isinstance(motor_speed, (int, float)) and math.isfinite(motor_speed)
-                                        and motor_speed > 0):
-        raise InvalidParameterError(f"motor_speed must be a number > 0 [rad/s] or None, got {motor_speed!r}",
-                                    "motor_speed")
+    err = InvalidParameterError
+    choice(split, "split", SPLITS, error=err)
+    grid = whole(grid, "grid", low=2, high=MAX_GRID, error=err)
+    margin = real(margin, "margin", low=0.0, high=1.0, high_open=True, error=err)
+    if motor_speed is not None:
+        motor_speed = real(motor_speed, "motor_speed", low=0.0, low_open=True, unit="rad/s", error=err)
+    if not (callable(path) and getattr(path, "dof", None) == 3 and hasattr(path, "path_interval")):
+        raise err(f"path must be a geometric path of the plate (r4pin.timing.paths: path(s, order), dof 3, "
+                  f"path_interval), got {describe(path)}", "path")
     bounds = torque_bounds(params, limits, failed) * (1.0 - margin)
     tp = require_toppra()
     import toppra.algorithm

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .._validate import as_points
+from .._validate import array, as_points, describe, real, whole
 from ..errors import InvalidInputError, InvalidParameterError
 from ..trajectories import quintic
 
@@ -38,9 +38,8 @@ class GeometricPath:
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
         """x(s) (order 0), x'(s) (1) or x''(s) (2) [m]: (n, 3) for s of shape (n,), (3,) for a scalar."""
-        if order not in (0, 1, 2):
-            raise InvalidInputError(f"order must be 0, 1 or 2, got {order!r}")
-        arr = np.asarray(s, dtype=float)
+        order = whole(order, "order", low=0, high=2)
+        arr = array(s, "s")
         flat = np.clip(arr.reshape(-1), 0.0, 1.0)
         out = self._evaluate(flat, order)
         return out[0] if arr.ndim == 0 else out
@@ -80,11 +79,8 @@ class LiftedMove(GeometricPath):
         self.p1 = _xy(end, "end")
         if np.allclose(self.p0, self.p1):
             raise InvalidParameterError("start and end coincide: a move must go somewhere", "end")
-        if not (math.isfinite(lift) and lift >= 0):
-            raise InvalidParameterError(f"lift must be a finite number >= 0 [m], got {lift!r}", "lift")
-        if not math.isfinite(height):
-            raise InvalidParameterError(f"height must be finite [m], got {height!r}", "height")
-        self.lift, self.height = float(lift), float(height)
+        self.lift = real(lift, "lift", low=0.0, unit="m", error=InvalidParameterError)
+        self.height = real(height, "height", unit="m", error=InvalidParameterError)
 
     def __repr__(self) -> str:
         return f"LiftedMove({self.p0.tolist()} -> {self.p1.tolist()}, lift={self.lift}, height={self.height})"
@@ -117,12 +113,9 @@ class BlendedPolyline(GeometricPath):
         if pts.ndim != 2 or len(pts) < 2:
             raise InvalidParameterError(f"points must be a (k, 3) array with k >= 2, got shape {pts.shape}", "points")
         seg = np.diff(pts, axis=0)
-        lengths = np.linalg.norm(seg, axis=1)
-        if np.any(lengths < 1e-9):
-            raise InvalidParameterError("two consecutive points coincide", "points")
-        if not (math.isfinite(blend) and blend >= 0):
-            raise InvalidParameterError(f"blend must be a finite number >= 0 [m], got {blend!r}", "blend")
-        self.points, self.blend = pts.copy(), float(blend)
+        lengths = _chords(pts)
+        blend = real(blend, "blend", low=0.0, unit="m", error=InvalidParameterError)
+        self.points, self.blend = pts.copy(), blend
         units = seg / lengths[:, None]
         cuts = np.zeros(len(pts))  # tangent length taken at each corner
         arcs = {}
@@ -189,9 +182,7 @@ class SplinePath(GeometricPath):
         pts = as_points(points, 3, "points")
         if pts.ndim != 2 or len(pts) < 2:
             raise InvalidParameterError(f"points must be a (k, 3) array with k >= 2, got shape {pts.shape}", "points")
-        chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        if np.any(chords < 1e-9):
-            raise InvalidParameterError("two consecutive points coincide", "points")
+        chords = _chords(pts)
         self.points = pts.copy()
         self.knots = np.concatenate([[0.0], np.cumsum(chords)]) / chords.sum()
         self._spline = CubicSpline(self.knots, pts, bc_type="natural")
@@ -201,6 +192,17 @@ class SplinePath(GeometricPath):
 
     def _evaluate(self, s, order):
         return self._spline(s, order)
+
+
+def _chords(pts: np.ndarray) -> np.ndarray:
+    """Distances between consecutive points (k − 1,) [m], each >= 1e-9 and the path shorter than 1e6 m."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    if np.any(chords < 1e-9):
+        raise InvalidParameterError("two consecutive points coincide", "points")
+    if not np.sum(chords) < 1e6:
+        raise InvalidParameterError(f"points must span less than 1e6 m, got {describe(pts)}", "points")
+    return chords
 
 
 def _xy(value, name: str) -> np.ndarray:

@@ -15,10 +15,9 @@ the feedback (the tracking study finds how much is needed).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from .._validate import real, whole
 from ..errors import InvalidParameterError
 from ..metrics import metrics
 from ..simulation import simulate
@@ -37,14 +36,9 @@ class TimeOptimalReference(Trajectory):
     def __init__(self, timing: CycleTiming, smoothing: float = 0.0, cycles: int = 1, settle: float = 0.0):
         if not isinstance(timing, CycleTiming):
             raise InvalidParameterError(f"timing must be a CycleTiming, got {type(timing).__name__}", "timing")
-        if isinstance(smoothing, bool) or not isinstance(smoothing, (int, float)) or not (
-                math.isfinite(smoothing) and smoothing >= 0):
-            raise InvalidParameterError(f"smoothing must be a number >= 0 [s], got {smoothing!r}", "smoothing")
-        if isinstance(settle, bool) or not isinstance(settle, (int, float)) or not (
-                math.isfinite(settle) and settle >= 0):
-            raise InvalidParameterError(f"settle must be a number >= 0 [s], got {settle!r}", "settle")
-        if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
-            raise InvalidParameterError(f"cycles must be a whole number >= 1, got {cycles!r}", "cycles")
+        smoothing = real(smoothing, "smoothing", low=0.0, unit="s", error=InvalidParameterError)
+        settle = real(settle, "settle", low=0.0, unit="s", error=InvalidParameterError)
+        cycles = whole(cycles, "cycles", low=1, high=10**6, error=InvalidParameterError)
         self.timing, self.smoothing, self.cycles, self.settle = timing, float(smoothing), cycles, float(settle)
         self.moves = timing.moves * cycles
         lengths = np.array([m.duration + self.smoothing for m in self.moves])

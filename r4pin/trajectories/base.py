@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validate import as_times, describe, vector
+from .._validate import as_times, describe, real, vector
 from ..errors import InvalidInputError
 
 __all__ = ["Trajectory", "TrajectorySample", "G", "as_reference", "reference_vectors"]
@@ -60,8 +60,18 @@ class Trajectory(ABC):
     duration: float
 
     def sample(self, t) -> TrajectorySample:
-        """x_d, ẋ_d, ẍ_d at time(s) t [s], exact (no differencing); vectorised."""
-        return self._sample(as_times(t))
+        """x_d, ẋ_d, ẍ_d at time(s) t [s], exact (no differencing); vectorised.
+
+        Raises:
+            InvalidInputError: t is not real and finite, or the samples overflow (a trajectory of
+            parameters so extreme that x_d, ẋ_d or ẍ_d are not finite numbers).
+        """
+        t = as_times(t)
+        out = self._sample(t)
+        if not all(np.isfinite(a).all() for a in out):
+            raise InvalidInputError(f"{describe(self)}: x_d, ẋ_d or ẍ_d is not finite at t in "
+                                    f"[{t.min():g}, {t.max():g}] s: parameters too extreme for double precision")
+        return out
 
     @abstractmethod
     def _sample(self, t: np.ndarray) -> TrajectorySample: ...
@@ -72,7 +82,10 @@ class Trajectory(ABC):
         return self.sample(0.0).position
 
     def times(self, dt: float) -> np.ndarray:
-        """Sample instants 0, dt, 2·dt, … up to ``duration`` inclusive [s]."""
+        """Sample instants 0, dt, 2·dt, … up to ``duration`` inclusive [s] (dt > 0, at most 10⁹ samples)."""
+        dt = real(dt, "dt", low=0.0, low_open=True, unit="s")
+        if self.duration / dt > 1e9:
+            raise InvalidInputError(f"dt = {dt:g} s gives more than 1e9 samples of {self.duration:g} s")
         n = int(round(self.duration / dt))
         return np.arange(n + 1) * dt
 

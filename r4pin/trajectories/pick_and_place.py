@@ -3,11 +3,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .._validate import as_points
+from .._validate import as_points, real, whole
 from ..errors import InvalidParameterError
 from .base import Trajectory, TrajectorySample
 
@@ -25,9 +23,7 @@ def quintic(s):
 
 
 def _check_time(value: float, name: str) -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise InvalidParameterError(f"{name} must be a finite number > 0 [s], got {value!r}", name)
-    return float(value)
+    return real(value, name, low=0.0, low_open=True, unit="s", error=InvalidParameterError)
 
 
 class QuinticMove(Trajectory):
@@ -75,12 +71,9 @@ class PickAndPlace(Trajectory):
             raise InvalidParameterError(f"points must be a (k, 2) array with k >= 2, got shape {pts.shape}", "points")
         if np.any(np.all(np.isclose(pts, np.roll(pts, -1, axis=0)), axis=1)):
             raise InvalidParameterError("two consecutive points coincide: every move must go somewhere", "points")
-        if not (math.isfinite(lift) and lift >= 0):
-            raise InvalidParameterError(f"lift must be a finite number >= 0 [m], got {lift!r}", "lift")
-        if not (math.isfinite(height)):
-            raise InvalidParameterError(f"height must be finite [m], got {height!r}", "height")
-        if int(cycles) != cycles or cycles < 1:
-            raise InvalidParameterError(f"cycles must be a whole number >= 1, got {cycles!r}", "cycles")
+        lift = real(lift, "lift", low=0.0, unit="m", error=InvalidParameterError)
+        height = real(height, "height", unit="m", error=InvalidParameterError)
+        cycles = whole(cycles, "cycles", low=1, high=10**6, error=InvalidParameterError)
         self.points = pts.copy()
         self.move_time = _check_time(move_time, "move_time")
         self.lift = float(lift)

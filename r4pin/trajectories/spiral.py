@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .._validate import as_points
+from .._validate import as_points, real
 from ..errors import InvalidParameterError
 from .base import Trajectory, TrajectorySample
 
@@ -38,11 +38,14 @@ class Spiral(Trajectory):
         duration: float = 20.0,
     ):
         self.center = as_points(center, 3, "center").copy()
-        for name, v in (("radius", radius), ("angular_frequency", angular_frequency),
-                        ("ramp_duration", ramp_duration), ("duration", duration)):
-            if not (math.isfinite(v) and v > 0):
-                raise InvalidParameterError(f"{name} must be a finite number > 0, got {v!r}", name)
-        if not (math.isfinite(ramp_start) and 0 <= ramp_start and ramp_start + ramp_duration <= duration):
+        err = InvalidParameterError
+        radius = real(radius, "radius", low=0.0, low_open=True, unit="m", error=err)
+        angular_frequency = real(angular_frequency, "angular_frequency", low=0.0, low_open=True, unit="rad/s",
+                                 error=err)
+        ramp_duration = real(ramp_duration, "ramp_duration", low=0.0, low_open=True, unit="s", error=err)
+        duration = real(duration, "duration", low=0.0, low_open=True, unit="s", error=err)
+        ramp_start = real(ramp_start, "ramp_start", low=0.0, unit="s", error=err)
+        if not ramp_start + ramp_duration <= duration:
             raise InvalidParameterError(
                 f"the ramp [{ramp_start}, {ramp_start + ramp_duration}] s must lie inside [0, {duration}] s",
                 "ramp_start",
