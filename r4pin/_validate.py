@@ -236,6 +236,13 @@ def robot(params, name: str = "params", error: type = InvalidInputError):
     return params
 
 
+def binary_scale(arr: np.ndarray) -> float:
+    """A power of two s with max|arr|/s in [1, 2) (1.0 for an empty, all-zero or non-finite array): dividing a
+    finite array by s is exact (barring subnormals) and leaves its norms and products free of overflow."""
+    m = float(np.max(np.abs(arr))) if np.size(arr) else 0.0
+    return math.ldexp(1.0, math.frexp(m)[1] - 1) if m > 0 and math.isfinite(m) else 1.0
+
+
 def finite_result(value, what: str, **inputs) -> None:
     """Raise InvalidInputError if the result ``value`` (array or tuple of arrays) is not all finite: finite
     inputs so large that the computation overflowed. The three largest in magnitude of ``inputs``

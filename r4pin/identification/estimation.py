@@ -22,11 +22,13 @@ correlated, so read them as lower bounds.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from .._validate import array, binary_scale, describe, finite_result, flag, real, robot, whole
 from ..errors import InvalidInputError
 from .regressors import Samples
 
@@ -46,6 +48,15 @@ def random_states(params, n: int, seed: int = 0, radius: float = 0.25, z=(-0.6, 
     and acceleration Gaussian with standard deviations ``speed`` [m/s] and
     ``acceleration`` [m/s²] per axis. For the structure of a regressor only.
     """
+    robot(params)
+    n = whole(n, "n", low=1, high=10**8)
+    seed = whole(seed, "seed", low=0, high=2**63 - 1)
+    radius = real(radius, "radius", low=0.0, high=10.0, unit="m")
+    z = array(z, "z", (2,))
+    if not z[0] <= z[1] or np.any(np.abs(z) > 10.0):
+        raise InvalidInputError(f"z must be (low, high) heights within ±10 m, low <= high, got {describe(z)}")
+    speed = real(speed, "speed", low=0.0, high=1e6, unit="m/s")
+    acceleration = real(acceleration, "acceleration", low=0.0, high=1e9, unit="m/s²")
     rng = np.random.default_rng(seed)
     r = radius * np.sqrt(rng.uniform(0, 1, n))
     phi = rng.uniform(0, 2 * np.pi, n)
@@ -80,15 +91,21 @@ class BaseParameters:
     @classmethod
     def from_matrix(cls, w: np.ndarray, names, tolerance: float = RANK_TOLERANCE) -> BaseParameters:
         """The base parameters of the columns of a stacked regressor ``w`` (rows, p)."""
-        w = np.asarray(w, dtype=float)
-        if w.ndim != 2 or w.shape[1] != len(names):
-            raise InvalidInputError(f"w must be (rows, {len(names)}), got {w.shape}")
+        if not hasattr(names, "__len__") or not all(isinstance(k, str) for k in names):
+            raise InvalidInputError(f"names must be a sequence of strings, got {describe(names)}")
+        w = array(w, "w", (None, len(names)))
+        tolerance = real(tolerance, "tolerance", low=0.0, high=1.0, low_open=True, high_open=True)
+        if len(w) == 0 or not np.any(w):
+            raise InvalidInputError(f"w must have rows and a non-zero column, got {describe(w)}")
+        w = w / binary_scale(w)  # exact; no overflow in the norms (the result does not depend on the scale)
         norms = np.linalg.norm(w, axis=0)
         live = np.flatnonzero(norms > tolerance * norms.max())
         unit = w[:, live] / norms[live]
         # QR in the columns' own order (no pivoting): |R_jj| is the distance of unit column j from the span of
         # the columns before it, so "independent" is decided column by column against a tolerance far above
         # round-off (1e-9 against ~1e-15): the same choice on any machine, unlike pivoting among near-ties
+        if len(unit) < unit.shape[1]:  # fewer rows than columns: zero rows change no column's span or distance
+            unit = np.vstack([unit, np.zeros((unit.shape[1] - len(unit), unit.shape[1]))])
         _, r = np.linalg.qr(unit, mode="reduced")
         keep = np.abs(np.diag(r)) > tolerance
         ind, dep = live[keep], live[~keep]
@@ -170,10 +187,32 @@ def least_squares(y_columns: np.ndarray, lhs: np.ndarray, names, weighted: bool 
         y_columns: (N, 3, p) regressor; lhs: (N, 3) Jmᵀ·τ [N]; names: p names.
         weighted: weight each row kind by its residual standard deviation (else OLS).
     """
-    y_columns, lhs = np.asarray(y_columns, dtype=float), np.asarray(lhs, dtype=float)
+    y_columns, lhs = array(y_columns, "y_columns", (None, 3, None)), array(lhs, "lhs", (None, 3))
+    weighted = flag(weighted, "weighted")
     n, _, p = y_columns.shape
-    if lhs.shape != (n, 3) or len(names) != p:
-        raise InvalidInputError(f"expected lhs (N, 3) and {p} names for a (N, 3, {p}) regressor, got {lhs.shape}")
+    if (not hasattr(names, "__len__") or lhs.shape != (n, 3) or len(names) != p
+            or not all(isinstance(k, str) for k in names)):
+        raise InvalidInputError(f"expected lhs (N, 3) and {p} names (strings) for a (N, 3, {p}) regressor, got "
+                                f"{lhs.shape} and {describe(names)}")
+    # solved on Y/sy and y/sl (powers of two: exact) so that no norm or product inside overflows for any
+    # finite input; θ scales with sl/sy, the covariance with its square, σ with sl
+    sy, sl = binary_scale(y_columns), binary_scale(lhs)
+    try:
+        with np.errstate(all="ignore"):
+            est = _least_squares(y_columns / sy, lhs / sl, names, weighted)
+            k = sl / sy
+            est = dataclasses.replace(est, theta=est.theta * k, std=est.std * k, covariance=est.covariance * k**2,
+                                      sigma=est.sigma * sl)
+    except (np.linalg.LinAlgError, ValueError) as exc:  # rank-deficient columns
+        raise InvalidInputError(f"the regressor cannot be solved ({exc}): rank-deficient columns (reduce them to "
+                                "base parameters, BaseParameters)") from exc
+    finite_result((est.theta, est.std, est.covariance, est.sigma, np.array(est.relative_residual),
+                   np.array(est.condition_number)), "the estimate", y_columns=y_columns, lhs=lhs)
+    return est
+
+
+def _least_squares(y_columns: np.ndarray, lhs: np.ndarray, names, weighted: bool) -> Estimate:
+    n, _, p = y_columns.shape
     if 3 * n <= p:
         raise InvalidInputError(f"{3 * n} equations cannot determine {p} parameters")
     scale = np.linalg.norm(y_columns, axis=(0, 1))
@@ -200,7 +239,8 @@ def least_squares(y_columns: np.ndarray, lhs: np.ndarray, names, weighted: bool 
     r_inv = scipy.linalg.solve_triangular(r_factor, np.eye(p))
     cov = s2 * (r_inv @ r_inv.T) / np.outer(scale, scale)
     theta = theta / scale
-    rel = float(np.linalg.norm(b - y_columns.reshape(-1, p) @ theta) / np.linalg.norm(b))
+    norm_b = np.linalg.norm(b)
+    rel = float(np.linalg.norm(b - y_columns.reshape(-1, p) @ theta) / norm_b) if norm_b > 0 else 0.0
     res = (b - y_columns.reshape(-1, p) @ theta).reshape(n, 3)
     sigma = np.sqrt(np.sum(res**2, axis=0) / max(n - p / 3.0, 1.0))
     return Estimate(tuple(names), theta, np.sqrt(np.diag(cov)), cov, sigma, 3 * n,

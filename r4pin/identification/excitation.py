@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from .._validate import as_points
+from .._validate import array, as_points, real, whole
 from ..errors import InvalidParameterError, R4Error
 from ..simulation import check_trajectory
 from ..trajectories import G, Trajectory, TrajectorySample
@@ -45,17 +45,13 @@ class FourierTrajectory(Trajectory):
 
     def __init__(self, center, sine, cosine, frequency: float, periods: int = 1):
         self.center = as_points(center, 3, "center").copy()
-        self.sine = np.array(sine, dtype=float)
-        self.cosine = np.array(cosine, dtype=float)
-        if self.sine.ndim != 2 or self.sine.shape[0] != 3 or self.sine.shape != self.cosine.shape:
+        self.sine = np.array(array(sine, "sine", (3, None), error=InvalidParameterError))
+        self.cosine = np.array(array(cosine, "cosine", (3, None), error=InvalidParameterError))
+        if self.sine.shape != self.cosine.shape or self.sine.shape[1] < 1:
             raise InvalidParameterError(f"sine and cosine must both be (3, K), got {self.sine.shape} and "
                                         f"{self.cosine.shape}", "sine")
-        if not (np.all(np.isfinite(self.sine)) and np.all(np.isfinite(self.cosine))):
-            raise InvalidParameterError("the Fourier coefficients must be finite", "sine")
-        if not (isinstance(frequency, (int, float)) and math.isfinite(frequency) and frequency > 0):
-            raise InvalidParameterError(f"frequency must be a number > 0 [Hz], got {frequency!r}", "frequency")
-        if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 1:
-            raise InvalidParameterError(f"periods must be a whole number >= 1, got {periods!r}", "periods")
+        frequency = real(frequency, "frequency", low=0.0, low_open=True, unit="Hz", error=InvalidParameterError)
+        periods = whole(periods, "periods", low=1, high=10**6, error=InvalidParameterError)
         k = np.arange(1, self.sine.shape[1] + 1)
         scale = max(float(np.abs(self.sine).max() + np.abs(self.cosine).max()), 1e-300) * k[-1] ** 2
         if np.max(np.abs(self.sine @ k)) > 1e-12 * scale or np.max(np.abs(self.cosine @ k**2)) > 1e-12 * scale:
@@ -117,6 +113,19 @@ class Workspace:
     max_speed: float = 3.0
     max_acceleration: float = 10.0 * G
 
+    def __post_init__(self):
+        err = InvalidParameterError
+        object.__setattr__(self, "radius", real(self.radius, "radius", low=0.0, low_open=True, unit="m", error=err))
+        z = array(self.z, "z", (2,), error=err)
+        if not z[0] < z[1]:
+            raise err(f"z must be (low, high) heights [m] with low < high, got {tuple(z.tolist())}", "z")
+        object.__setattr__(self, "z", (float(z[0]), float(z[1])))
+        object.__setattr__(self, "center_xy", tuple(float(v) for v in array(self.center_xy, "center_xy", (2,),
+                                                                              error=err)))
+        for name, unit in (("max_speed", "m/s"), ("max_acceleration", "m/s²")):
+            object.__setattr__(self, name, real(getattr(self, name), name, low=0.0, low_open=True, unit=unit,
+                                                error=err))
+
     def margins(self, sample: TrajectorySample) -> np.ndarray:
         """Non-negative where the samples respect the bounds (N·5,), in scaled units."""
         pos, vel, acc = sample
@@ -163,8 +172,7 @@ class ExcitationDesign:
 
 def _builder(ws: Workspace, harmonics: int, frequency: float):
     """(centre, z ↦ FourierTrajectory) over the free coefficients z of harmonics 2..K."""
-    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or harmonics < 2:
-        raise InvalidParameterError(f"harmonics must be a whole number >= 2, got {harmonics!r}", "harmonics")
+    harmonics = whole(harmonics, "harmonics", low=2, high=1000, error=InvalidParameterError)
     center = np.array([ws.center_xy[0], ws.center_xy[1], 0.5 * (ws.z[0] + ws.z[1])])
 
     def build(z, n_periods=1):

@@ -12,11 +12,11 @@ commanded torques exactly).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import flag, real, robot, whole
 from ..errors import InvalidParameterError
 from ..params import R4Params
 from ..results import SimulationResult
@@ -52,8 +52,10 @@ class Truth:
     gravity: bool = True
 
     def __post_init__(self):
-        if not (isinstance(self.payload, (int, float)) and math.isfinite(self.payload) and self.payload >= 0):
-            raise InvalidParameterError(f"payload must be a mass >= 0 [kg], got {self.payload!r}", "payload")
+        robot(self.params, error=InvalidParameterError)
+        object.__setattr__(self, "payload", real(self.payload, "payload", low=0.0, unit="kg",
+                                                 error=InvalidParameterError))
+        object.__setattr__(self, "gravity", flag(self.gravity, "gravity", error=InvalidParameterError))
 
     @property
     def plant_params(self) -> R4Params:
@@ -108,11 +110,8 @@ def run_experiment(trajectory, truth: Truth | None = None, controller=None, *, p
     from ..control import DualSpace
 
     truth = truth if truth is not None else Truth()
-    if not (isinstance(torque_noise, (int, float)) and math.isfinite(torque_noise) and torque_noise >= 0):
-        raise InvalidParameterError(f"torque_noise must be a standard deviation >= 0 [N·m], got {torque_noise!r}",
-                                    "torque_noise")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidParameterError(f"seed must be a whole number >= 0, got {seed!r}", "seed")
+    torque_noise = real(torque_noise, "torque_noise", low=0.0, unit="N·m", error=InvalidParameterError)
+    seed = whole(seed, "seed", low=0, high=2**63 - 1, error=InvalidParameterError)
     controller = controller if controller is not None else DualSpace(truth.params)
     plant = plant if plant is not None else truth.plant()
     result = simulate(trajectory, controller, plant, quantization=quantization, noise=encoder_noise,

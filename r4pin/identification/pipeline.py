@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import choice, describe, real, whole
 from ..errors import InvalidParameterError
 from ..params import R4Params
 from .didim import didim
@@ -33,6 +34,12 @@ from .processing import Processing, exact_samples, measured_samples
 from .regressors import SimplifiedForm, TreeForm
 
 __all__ = ["StudyConfig", "run_identification", "QUICK", "FULL", "payload_mass"]
+
+
+def _friction_class():
+    from ..closed_loop import Friction
+
+    return Friction
 
 
 def _friction():
@@ -72,24 +79,23 @@ class StudyConfig:
     workspace: Workspace = field(default_factory=Workspace)
 
     def __post_init__(self):
+        def store(name, value):
+            object.__setattr__(self, name, value)
+
+        err = InvalidParameterError
         for name, low in (("harmonics", 2), ("periods", 1), ("design_iterations", 1), ("didim_iterations", 1),
                           ("seed", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-                raise InvalidParameterError(f"{name} must be a whole number >= {low}, got {v!r}", name)
-        q = self.quantization
-        if q is not None and (isinstance(q, bool) or not isinstance(q, (int, np.integer)) or q < 1):
-            raise InvalidParameterError(f"quantization must be a whole number of counts >= 1 or None, got {q!r}",
-                                        "quantization")
+            store(name, whole(getattr(self, name), name, low=low, high=2**63 - 1, error=err))
+        if self.quantization is not None:
+            store("quantization", whole(self.quantization, "quantization", low=1, high=2**62, error=err))
         for name in ("frequency", "payload", "torque_noise", "preload"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0 or (
-                    name == "frequency" and v == 0):
-                raise InvalidParameterError(f"{name} must be a finite number {'> 0' if name == 'frequency' else '>= 0'}"
-                                            f", got {v!r}", name)
-        if self.design_form not in ("tree", "simplified"):
-            raise InvalidParameterError(f"design_form must be 'tree' or 'simplified', got {self.design_form!r}",
-                                        "design_form")
+            store(name, real(getattr(self, name), name, low=0.0, low_open=name == "frequency", error=err))
+        choice(self.design_form, "design_form", ("tree", "simplified"), error=err)
+        if not isinstance(self.processing, Processing) or not isinstance(self.workspace, Workspace):
+            raise err(f"processing must be a Processing and workspace a Workspace, got {describe(self.processing)}, "
+                      f"{describe(self.workspace)}", "processing")
+        if self.friction is not None and not isinstance(self.friction, _friction_class()):
+            raise err(f"friction must be an r4pin.Friction or None, got {describe(self.friction)}", "friction")
         if self.friction is not None and self.processing.coulomb_velocity != self.friction.coulomb_velocity:
             raise InvalidParameterError("processing.coulomb_velocity must be the friction's coulomb_velocity",
                                         "processing")

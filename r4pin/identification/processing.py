@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from .._validate import flag, real, whole
 from ..errors import InvalidParameterError
 from ..kinematics import inverse_jacobian, solve_forward_kinematics
 from .regressors import Samples
@@ -58,18 +59,18 @@ class Processing:
     coulomb_velocity: float | None = 1e-3
 
     def __post_init__(self):
-        if not (np.isfinite(self.cutoff) and self.cutoff > 0):
-            raise InvalidParameterError(f"cutoff must be > 0 [Hz], got {self.cutoff!r}", "cutoff")
+        def store(name, value):
+            object.__setattr__(self, name, value)
+
+        err = InvalidParameterError
+        store("cutoff", real(self.cutoff, "cutoff", low=0.0, low_open=True, unit="Hz", error=err))
         for name in ("order", "decimation"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InvalidParameterError(f"{name} must be a whole number >= 1, got {v!r}", name)
-        if not (np.isfinite(self.edge) and self.edge >= 0):
-            raise InvalidParameterError(f"edge must be >= 0 [s], got {self.edge!r}", "edge")
-        if self.coulomb_velocity is not None and not (np.isfinite(self.coulomb_velocity)
-                                                      and self.coulomb_velocity > 0):
-            raise InvalidParameterError(f"coulomb_velocity must be > 0 [rad/s] or None, got "
-                                        f"{self.coulomb_velocity!r}", "coulomb_velocity")
+            store(name, whole(getattr(self, name), name, low=1, high=10**6, error=err))
+        store("edge", real(self.edge, "edge", low=0.0, unit="s", error=err))
+        store("centre_torque", flag(self.centre_torque, "centre_torque", error=err))
+        if self.coulomb_velocity is not None:
+            store("coulomb_velocity", real(self.coulomb_velocity, "coulomb_velocity", low=0.0, low_open=True,
+                                           unit="rad/s", error=err))
 
 
 def _keep(t: np.ndarray, edge: float, decimation: int) -> np.ndarray:

@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._validate import real
 from ..errors import InvalidInputError, InvalidParameterError
 from ..kinematics import (
     inverse_jacobian,
@@ -103,10 +104,7 @@ def _friction_mode(mode: str) -> str:
 
 
 def _positive(value, name: str) -> float:
-    v = float(value)
-    if not (np.isfinite(v) and v > 0):
-        raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}", name)
-    return v
+    return real(value, name, low=0.0, low_open=True, error=InvalidParameterError)
 
 
 def friction_columns(jm: np.ndarray, qdot: np.ndarray, mode: str, coulomb_velocity: float, feature=None):
