@@ -19,7 +19,7 @@ from numba import njit
 
 from . import _sym3, legs
 from ._validate import array, as_points, finite_result, real, robot, same_batch, whole
-from .errors import InvalidInputError, SingularityError
+from .errors import InvalidInputError, SingularityError, UnreachableError
 from .legs import (
     INVERSE_LIMIT,
     PARALLEL_SINGULARITY_TOLERANCE,
@@ -201,6 +201,8 @@ def solve_forward_kinematics(q, params: R4Params, x0=None, tol: float = 1e-14,
 
     Raises:
         SingularityError: the normal equations are singular on the way.
+        UnreachableError: the readings fit the mirrored assembly only (the plate above the elbows; a start
+            ``x0`` above them is retried from below first).
         InvalidInputError: bad q, x0, tol or max_iterations.
     """
     q = as_points(q, N_LEGS, "q")
@@ -219,10 +221,27 @@ def solve_forward_kinematics(q, params: R4Params, x0=None, tol: float = 1e-14,
     residual = np.empty((flat.shape[0], N_LEGS))
     bad, iterations = _forward_batch(table, flat, guesses, x0 is not None, float(tol),
                                      int(max_iterations), INVERSE_LIMIT, x, residual)
+    mirrored = _mirrored(x, flat, params) if bad < 0 else None
+    if bad < 0 and x0 is not None and mirrored.any():  # a start above the elbows: again from below them
+        rows = np.flatnonzero(mirrored)
+        sub_x, sub_r = np.empty((len(rows), 3)), np.empty((len(rows), N_LEGS))
+        bad, again = _forward_batch(table, np.ascontiguousarray(flat[rows]), guesses[rows], False, float(tol),
+                                    int(max_iterations), INVERSE_LIMIT, sub_x, sub_r)
+        bad = rows[bad] if bad >= 0 else -1
+        x[rows], residual[rows], iterations = sub_x, sub_r, max(iterations, again)
+        mirrored = _mirrored(x, flat, params) if bad < 0 else None
     if bad >= 0:
         raise SingularityError(
             "forward kinematics is singular: the four forearms do not fix the plate "
             f"(readings {np.round(flat[bad], 6).tolist()} rad)", kind="parallel", measure=0.0)
+    if mirrored.any():
+        n = int(np.flatnonzero(mirrored)[0])
+        h = _heights(x[n:n + 1], flat[n:n + 1], params)[0]
+        raise UnreachableError(
+            f"the readings {np.round(flat[n], 6).tolist()} rad put the plate at {np.round(x[n], 6).tolist()} m, "
+            f"{np.max(h) * 1e3:.2f} mm above leg {int(np.argmax(h))}'s elbow (the mirrored assembly, outside the "
+            "workspace r4pin models): no plate position of r4pin's assembly fits them", leg=int(np.argmax(h)),
+            shortfall=float(np.max(h)))
     lead = q.shape[:-1]
     return ForwardKinematicsSolution(x=x.reshape(lead + (3,)), residual=residual.reshape(lead + (N_LEGS,)),
                                      iterations=int(iterations))
@@ -238,6 +257,17 @@ def forward_kinematics(q, params: R4Params) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- helpers
+def _heights(x: np.ndarray, q: np.ndarray, params: R4Params) -> np.ndarray:
+    """(N, 4) height [m] of each plate attachment C_i above its elbow B_i for plate positions x (N, 3) and
+    joint angles q (N, 4): negative in r4pin's (lower) assembly."""
+    return x[:, None, 2] + leg_geometry(params).plate_offsets[:, 2] - elbow_positions(q, params)[..., 2]
+
+
+def _mirrored(x: np.ndarray, q: np.ndarray, params: R4Params) -> np.ndarray:
+    """(N,) True where the plate lies in the mirrored assembly (an attachment at or above its elbow)."""
+    return np.any(_heights(x, q, params) >= 0.0, axis=1)
+
+
 def _as_jacobian(jm) -> np.ndarray:
     return np.ascontiguousarray(array(jm, "jm", (Ellipsis, N_LEGS, 3), shape_text="(4, 3) or (..., 4, 3)"))
 

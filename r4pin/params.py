@@ -17,6 +17,7 @@ from pathlib import Path
 
 import tomli_w
 
+from . import _validate
 from ._validate import array, describe, real
 from .errors import InvalidParameterError, ModelFileError, R4Error
 
@@ -152,7 +153,7 @@ class R4Params:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the parameters as TOML, atomically (temp file + rename)."""
-        path = Path(path)
+        path = _validate.path(path, "path")
         text = "# r4pin R4Params, SI units (see r4pin/params.py for each field)\n"
         text += tomli_w.dumps(self.to_dict())
         atomic_write_text(path, text)
@@ -160,8 +161,9 @@ class R4Params:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> R4Params:
-        """Read parameters saved by :meth:`save`; errors name the bad field."""
-        path = Path(path)
+        """Read parameters saved by :meth:`save`; errors name the bad field (ModelFileError, also for a path
+        that is not a str or os.PathLike)."""
+        path = _validate.path(path, "path", error=ModelFileError)
         return cls.from_dict(read_toml(path, "parameter file"), source=str(path))
 
 

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import struct
+import tokenize
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -300,7 +301,8 @@ class SimulationResult:
             raise ModelFileError(f"{path}: not a readable result file: it declares an array too large to read") \
                 from exc
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, KeyError, NotImplementedError,
-                RuntimeError, RecursionError, struct.error) as exc:
+                RuntimeError, RecursionError, struct.error, OverflowError, SyntaxError, tokenize.TokenError) as exc:
+            # (SyntaxError, TokenError: NumPy parses a corrupted .npy header as Python literals)
             raise ModelFileError(f"{path}: not a readable result file (truncated or corrupted?): "
                                  f"{type(exc).__name__}: {exc}") from exc
         try:
