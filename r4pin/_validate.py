@@ -243,6 +243,21 @@ def binary_scale(arr: np.ndarray) -> float:
     return math.ldexp(1.0, math.frexp(m)[1] - 1) if m > 0 and math.isfinite(m) else 1.0
 
 
+def noise_needs_seed(noise, seed) -> bool:
+    """True when ``noise`` is a real number > 0 (any real scalar, NumPy's included) and ``seed`` is None: the
+    simulator then draws a seed and records it, so that a run with noise can always be reproduced. Anything
+    else is left to :class:`r4pin.SimulationOptions` to accept or refuse."""
+    v = scalar(noise)
+    return seed is None and v is not None and v > 0.0  # (NaN > 0 is False)
+
+
+def callback(value, name: str, error: type = InvalidInputError):
+    """``value`` if it is None or callable (a progress hook), else a typed error naming ``name``."""
+    if value is not None and not callable(value):
+        fail(error, name, f"{name} must be a callable or None, got {describe(value)}")
+    return value
+
+
 def finite_result(value, what: str, **inputs) -> None:
     """Raise InvalidInputError if the result ``value`` (array or tuple of arrays) is not all finite: finite
     inputs so large that the computation overflowed. The three largest in magnitude of ``inputs``

@@ -61,6 +61,9 @@ __all__ = [
 
 #: Standard acceleration of gravity gₙ [m/s²] (3rd CGPM, 1901): the unit G of capability results.
 STANDARD_GRAVITY = 9.80665
+#: Largest torque bound accepted [N·m]: far above any motor, low enough that the zonotope's products of
+#: bounds and Jacobian entries cannot overflow
+MAX_TORQUE_BOUND = 1e12
 
 #: The 2⁴ sign patterns of the torque box's vertices, (16, 4).
 SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=N_LEGS)))
@@ -209,9 +212,9 @@ def torque_bounds(params: R4Params, limits=None, failed=()) -> np.ndarray:
         b = np.full(N_LEGS, float(params.torque_limit))
     else:
         arr = array(limits, "limits", error=InvalidParameterError)
-        if arr.shape not in ((), (N_LEGS,)) or np.any(arr < 0):
-            raise InvalidParameterError(f"limits must be a number or {N_LEGS} finite numbers >= 0 [N·m], "
-                                        f"got {describe(limits)}", "limits")
+        if arr.shape not in ((), (N_LEGS,)) or np.any(arr < 0) or np.any(arr > MAX_TORQUE_BOUND):
+            raise InvalidParameterError(f"limits must be a number or {N_LEGS} numbers in [0, "
+                                        f"{MAX_TORQUE_BOUND:.0e}] [N·m], got {describe(limits)}", "limits")
         b = np.array(np.broadcast_to(arr, (N_LEGS,)), dtype=float)
     single = scalar(failed)
     if single is not None:
@@ -374,9 +377,9 @@ def model_params(model) -> R4Params:
 
 def _bounds_array(limits) -> np.ndarray:
     b = array(limits, "limits", (N_LEGS,), error=InvalidParameterError)
-    if np.any(b < 0) or np.count_nonzero(b) < 3:
-        raise InvalidParameterError(f"limits must be 4 finite numbers >= 0, at least 3 of them > 0 [N·m], "
-                                    f"got {describe(limits)}", "limits")
+    if np.any(b < 0) or np.any(b > MAX_TORQUE_BOUND) or np.count_nonzero(b) < 3:
+        raise InvalidParameterError(f"limits must be 4 numbers in [0, {MAX_TORQUE_BOUND:.0e}], at least 3 of them "
+                                    f"> 0 [N·m], got {describe(limits)}", "limits")
     return b
 
 

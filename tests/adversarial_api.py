@@ -23,6 +23,7 @@ from adversarial_values import (
     JUNK,
     Garbage,
     finite,
+    mostly,
     number,
     positions,
     reshaped,
@@ -47,6 +48,7 @@ def scratch() -> Path:
 
 def close(a, b, tol: float, what: str) -> None:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    tol = tol + 64 * np.finfo(float).smallest_subnormal  # subnormal arithmetic: absolute rounding of 2^-1074
     if a.shape != b.shape or not np.all(np.abs(a - b) <= tol):
         raise Garbage(f"{what}: {a.ravel()[:6]} != {b.ravel()[:6]} (tolerance {tol:.3g})")
 
@@ -314,7 +316,8 @@ def _trajectory_check(args, out):
 # ---------------------------------------------------------------------------------------------- capability
 def _capability_args():
     limits = st.one_of(st.none(), number(1, 200), vector(4, 0, 200, batch=False))
-    failed = st.one_of(st.just(()), st.integers(-1, 4), st.lists(st.integers(0, 3), max_size=2), JUNK)
+    failed = mostly(st.one_of(st.just(()), st.lists(st.integers(0, 3), max_size=1)),
+                    st.one_of(st.integers(-1, 4), st.lists(st.integers(0, 3), max_size=2), JUNK))
     return st.tuples(st.one_of(st.none(), positions(batch=False)), st.one_of(st.none(), vector(3, -2, 2)), limits,
                      failed, st.tuples(*[st.floats(0, 1)] * 4))
 
@@ -440,8 +443,8 @@ def _metrics_check(args, out):
 # ---------------------------------------------------------------------------------------------- timing paths
 def _path_args():
     xy = vector(2, -0.2, 0.2, batch=False)
-    pts = st.one_of(st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-0.6, -0.5)),
-                             min_size=2, max_size=5).map(np.array), vector(6, -0.3, 0.3), JUNK)
+    pts = mostly(st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-0.6, -0.5)),
+                          min_size=2, max_size=5).map(np.array), st.one_of(vector(6, -0.3, 0.3), JUNK))
     s = st.one_of(number(0, 1), vector(4, 0, 1))
     return st.one_of(st.tuples(st.just("lifted"), st.tuples(xy, xy, number(0, 0.1), number(-0.6, -0.5)), s,
                                number(0, 2, whole=True)),

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from adversarial_values import Garbage, Steps, finite, number, positions, shape, vector
+from adversarial_values import Garbage, Steps, finite, mostly, number, positions, shape, vector
 from hypothesis import strategies as st
 
 import r4pin
@@ -190,8 +190,12 @@ def _pinv_check(args, out):
 
 # ---------------------------------------------------------------------------------------------- models
 def _model_args(models: tuple[str, ...], methods=("fd", "id", "terms", "mass")):
-    return st.tuples(st.sampled_from(models), st.sampled_from(methods), positions(),
-                     vector(3, -3, 3), vector(4, -150, 150), vector(3, -300, 300))
+    one = st.tuples(st.sampled_from(models), st.sampled_from(methods), positions(batch=False),
+                    vector(3, -3, 3, batch=False), vector(4, -150, 150, batch=False),
+                    vector(3, -300, 300, batch=False))
+    batches = st.tuples(st.sampled_from(models), st.sampled_from(methods), positions(), vector(3, -3, 3),
+                        vector(4, -150, 150), vector(3, -300, 300))
+    return mostly(one, batches)
 
 
 def _model(name):

@@ -89,6 +89,18 @@ class _Sized:
         return "x"
 
 
+def opaque(strategy):
+    """``strategy`` as one branch: hypothesis flattens nested ``one_of``s into one list of branches (so 27 kinds
+    of junk beside one good branch would be drawn 27 times in 28); a mapped strategy stays one branch."""
+    return strategy.map(lambda v: v)
+
+
+def mostly(good, bad, good_in_five: int = 4):
+    """``good`` about ``good_in_five`` times in five, else ``bad`` (each drawn as one branch)."""
+    good, bad = opaque(good), opaque(bad)
+    return st.integers(0, 4).flatmap(lambda i: good if i < good_in_five else bad)
+
+
 JUNK = st.one_of(
     st.none(), st.booleans(), st.builds(np.bool_, st.booleans()), st.text(max_size=4), st.binary(max_size=3),
     st.complex_numbers(max_magnitude=10), st.builds(np.complex128, st.complex_numbers(max_magnitude=10)),
@@ -97,7 +109,7 @@ JUNK = st.one_of(
     st.just([True, False, True]), st.just(np.array(["a", "b", "c"])), st.just(np.zeros(3, dtype=complex)),
     st.just(np.array([None, 1.0, 2.0], dtype=object)), st.just(np.datetime64("2024-01-01")),
     st.just(float("nan")), st.just(math.inf), st.just(-math.inf),
-)
+).map(lambda v: v)  # one branch wherever it is used (see opaque)
 
 WILD_FLOATS = st.floats()  # NaN, ±inf, subnormals, ±1.8e308
 HUGE_INTS = st.one_of(st.integers(min_value=2**64, max_value=10**400),
@@ -120,7 +132,7 @@ def number(lo: float, hi: float, *, whole: bool = False):
         good = st.one_of(st.floats(lo, hi), st.floats(lo, hi), _numpy_scalars(lo, hi),
                          st.builds(Fraction, st.integers(int(lo * 8), int(hi * 8)), st.just(8)))
     bad = st.one_of(WILD_FLOATS, st.floats(-1e6, 1e6), HUGE_INTS, JUNK, st.integers(-10**6, 10**6))
-    return st.one_of(*[good] * 4, bad)  # mostly plausible: a call has several arguments, one bad is enough
+    return mostly(good, bad)  # mostly plausible: a call has several arguments, one bad is enough
 
 
 # ---------------------------------------------------------------------------------------------- arrays
@@ -149,10 +161,10 @@ def vector(n: int, lo: float, hi: float, *, batch: bool = True):
         st.builds(lambda a, k: np.nan_to_num(a) * 10.0**k, _plain(n, lo, hi), st.integers(100, 308)),
         JUNK,
     )
-    options = [good] * 4 + [bad]
     if batch:
-        options.append(hnp.arrays(np.float64, st.tuples(st.integers(0, 4), st.just(n)), elements=elems))
-    return st.one_of(*options)
+        good = st.one_of(opaque(good), opaque(good), opaque(good),
+                         opaque(hnp.arrays(np.float64, st.tuples(st.integers(0, 4), st.just(n)), elements=elems)))
+    return mostly(good, bad)
 
 
 def reshaped(value, shape: tuple):
@@ -171,9 +183,8 @@ def workspace_points(*, batch: bool = True):
 
 def positions(*, batch: bool = True):
     """Plate positions in, around and beyond the workspace (reachable, unreachable, mirrored, singular)."""
-    return st.one_of(
-        workspace_points(batch=batch), workspace_points(batch=batch),
+    return mostly(workspace_points(batch=batch), st.one_of(
         st.tuples(st.floats(-0.45, 0.45), st.floats(-0.45, 0.45), st.floats(-0.8, -0.3)).map(np.array),
         st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(-1.0, 0.4)).map(np.array),
         vector(3, -0.6, 0.2, batch=batch),
-    )
+    ), 3)

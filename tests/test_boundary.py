@@ -238,3 +238,15 @@ def test_least_squares_is_free_of_overflow():
         np.testing.assert_array_equal(est.sigma, base.sigma * s)
     with pytest.raises(r4pin.InvalidInputError, match="y_columns must be finite"):
         least_squares(np.where(y > 2, np.inf, y), lhs, names)
+
+
+def test_simulate_helpers_follow_the_type_rules():
+    """The two checks simulate() takes from r4pin._validate: a NumPy noise level draws a seed like a float."""
+    from r4pin import _validate
+
+    assert _validate.noise_needs_seed(np.float32(1e-4), None) and _validate.noise_needs_seed(1e-4, None)
+    assert not _validate.noise_needs_seed(np.float32(1e-4), 7) and not _validate.noise_needs_seed(0.0, None)
+    assert not _validate.noise_needs_seed(math.nan, None) and not _validate.noise_needs_seed("1e-4", None)
+    assert _validate.callback(None, "progress") is None and _validate.callback(print, "progress") is print
+    with pytest.raises(r4pin.InvalidInputError, match="progress must be a callable or None"):
+        _validate.callback(3, "progress")

@@ -37,12 +37,13 @@ class GeometricPath:
     breakpoints: tuple[float, ...] = ()
 
     def __call__(self, s, order: int = 0) -> np.ndarray:
-        """x(s) (order 0), x'(s) (1) or x''(s) (2) [m]: (n, 3) for s of shape (n,), (3,) for a scalar."""
+        """x(s) (order 0), x'(s) (1) or x''(s) (2) [m]: s.shape + (3,) (e.g. (n, 3) for s of shape (n,), (3,)
+        for a scalar); s is clipped to [0, 1]."""
         order = whole(order, "order", low=0, high=2)
         arr = array(s, "s")
         flat = np.clip(arr.reshape(-1), 0.0, 1.0)
         out = self._evaluate(flat, order)
-        return out[0] if arr.ndim == 0 else out
+        return out.reshape(arr.shape + (3,))
 
     def _evaluate(self, s: np.ndarray, order: int) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
