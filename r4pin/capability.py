@@ -306,6 +306,10 @@ def capability_from_terms(terms: TaskSpaceTerms, limits, x=None, xdot=None) -> C
     w = bias + gravity
     normals, offsets, valid = zonotope_facets(jm, b)
     normals, offsets = _unique(normals[valid], offsets[valid])
+    if len(normals) == 0:
+        raise InvalidParameterError(f"limits {b.tolist()} N·m give the torque zonotope no facet that double "
+                                    "precision can represent (bounds spread over too many orders of magnitude)",
+                                    "limits")
     acc_n, acc_d = to_acceleration(normals, offsets, mass, w)
     tau_v = SIGNS * b
     acc_v = np.linalg.solve(mass, (tau_v @ jm - w).T).T

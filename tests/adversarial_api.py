@@ -382,7 +382,7 @@ def _distribution_check(args, out):
         return
     jm, force = np.asarray(jm, dtype=float), np.asarray(force, dtype=float)
     got = jm.T @ out.tau
-    cond = np.linalg.cond(jm)
+    cond = min(np.linalg.cond(jm), 1e300)  # (inf for a rank-deficient Jm: the bound stays a number)
     tol = 1e3 * EPS * cond * (np.max(np.abs(jm)) * np.max(np.abs(out.tau)) + np.max(np.abs(force)))
     close(got, force, tol, "Jmᵀ·τ = f")
     if out.status == DistributionStatus.OK:
