@@ -1,6 +1,4 @@
-import sys
-
-from .cli import main
+from .cli import entry
 
 if __name__ == "__main__":  # python -m r4pin (importing the module runs nothing)
-    sys.exit(main())
+    entry()

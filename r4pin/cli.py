@@ -18,6 +18,7 @@ every command are in docs/model.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -1075,6 +1076,22 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def entry(argv: list[str] | None = None) -> None:
+    """The ``r4pin`` command (and ``python -m r4pin``): :func:`main`, then exit with its status.
+
+    After Ctrl+C or SIGTERM (130, 143) the process ends at once, once its temporaries are gone and its
+    workers killed (both done on the way out of :func:`main`): a stopped process pool can leave a thread
+    that the interpreter's normal exit would wait for without end (CPython joins the pool's manager and
+    queue-feeder threads at exit)."""
+    status = main(argv)
+    if status in (130, 143):
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
+    sys.exit(status)
 
 
 def _os_error_text(exc: OSError) -> str:

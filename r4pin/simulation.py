@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import legs, resources
+from . import _validate, legs, resources
 from . import sampled_loop as sl
 from .control.base import Controller
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
@@ -138,11 +138,12 @@ def simulate(
                                 f"got {type(plant).__name__}")
     if not callable(getattr(trajectory, "sample", None)) or not hasattr(trajectory, "duration"):
         raise InvalidInputError(f"trajectory must have sample(t) and duration, got {type(trajectory).__name__}")
-    if isinstance(noise, (int, float)) and not isinstance(noise, bool) and noise > 0 and seed is None:
+    _validate.callback(progress, "progress")
+    if _validate.noise_needs_seed(noise, seed):  # any real noise level > 0, NumPy's included: reproducible
         seed = secrets.randbits(63)
     ts = controller.sample_time
-    options = SimulationOptions(
-        duration=float(trajectory.duration) if duration is None else duration, sample_time=ts, substeps=substeps,
+    options = SimulationOptions(  # checks every option by the shared rules (a bad duration included)
+        duration=trajectory.duration if duration is None else duration, sample_time=ts, substeps=substeps,
         quantization=quantization, noise_std=noise, delay=delay, seed=seed, failure=failure,
         record_every=record_every)
     if out is not None:

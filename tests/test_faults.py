@@ -31,8 +31,8 @@ _SCRIPT = """
 import sys
 from r4pin.validation import report
 report.fidelity_part = lambda out, quick, progress: {"figures": {}}
-from r4pin.cli import main
-sys.exit(main(["report", "--quick", "--out", sys.argv[1], "--studies", "off", "--workers", "2", "--no-progress"]))
+from r4pin.cli import entry  # what the r4pin command runs
+entry(["report", "--quick", "--out", sys.argv[1], "--studies", "off", "--workers", "2", "--no-progress"])
 """
 
 
