@@ -137,8 +137,9 @@ class Strategy:
 
     @property
     def lower(self) -> np.ndarray:
-        """(4,) τmin [N·m]."""
-        return per_motor(self.preload_min, "preload_min")
+        """(4,) τmin [N·m] (preload_min, validated when the strategy was made: one float or four)."""
+        v = self.preload_min
+        return np.array(v if isinstance(v, tuple) else (v,) * N_LEGS, dtype=float)
 
 
 @dataclass(frozen=True)

@@ -224,7 +224,8 @@ class Controller(ABC):
         """The distribution block the compiled laws read (after their own gains): strategy kind, λ_ref,
         bounds (4), τmin (4), failed motor (−1: none), detection time [s]."""
         s = self.distribution
-        return (float(int(s.kind)), s.preload_reference, *self.limits.tolist(), *s.lower.tolist(),
+        lower = s.preload_min if isinstance(s.preload_min, tuple) else (s.preload_min,) * len(self.limits)
+        return (float(int(s.kind)), s.preload_reference, *self.limits.tolist(), *lower,
                 -1.0 if self.failed_motor is None else float(self.failed_motor), self.detection_time)
 
     def kernel(self) -> ControllerKernel | None:
