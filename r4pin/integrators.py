@@ -32,7 +32,7 @@ def work_size(n: int) -> int:
     return 5 * n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stage_state(work, n, stage, h):
     """Write into work[4n:5n] the state at which stage ``stage`` (0–3) evaluates f."""
     hh = 0.5 * h
@@ -47,14 +47,14 @@ def stage_state(work, n, stage, h):
             work[4 * n + j] = work[j] + h * work[3 * n + j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def record(work, n, stage, k):
     """Store the slope k (n,) of stage ``stage`` (0–2)."""
     for j in range(n):
         work[(stage + 1) * n + j] = k[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def finish(work, n, h, k4):
     """Combine the four slopes (k4 given): work[:n] becomes y1."""
     h6 = h / 6.0

@@ -11,10 +11,12 @@ vector u_i = (cos α_i, sin α_i, 0) and actuator axis t_i = ẑ × u_i;
 One leg at one plate state (x, ẋ) is evaluated by :func:`leg` (numba),
 level by level:
 
-- ``IK``: q_i = −atan2(c, a) − acos(K/R), elbow out, where p = C_i − A_i,
-  a = p·u_i, c = p·ẑ, R = √(a² + c²), K = (|p|² + li² − Li²)/(2·li); cos q
-  and sin q come from the same triangle (q = −φ − ψ). The plate must hang
-  below the elbow (d_i·ẑ < 0): the mirrored assembly above it is refused.
+- ``IK``: q_i = −φ − ψ, elbow out, with φ = atan2(c, a), ψ = acos(K/R),
+  where p = C_i − A_i, a = p·u_i, c = p·ẑ, R = √(a² + c²),
+  K = (|p|² + li² − Li²)/(2·li). cos q and sin q come from the triangle
+  (cos φ = a/R, cos ψ = K/R, no trigonometric call) and q = atan2(sin q,
+  cos q), in (−π, π]. The plate must hang below the elbow (d_i·ẑ < 0): the
+  mirrored assembly above it is refused.
 - ``JACOBIAN``: row i of Jm (q̇ = Jm·ẋ, paper eq. 2): d_iᵀ/(d_i·s_i) with
   s_i = ∂B_i/∂q_i; refused when |d_i·s_i|/(li·Li) < SERIAL_SINGULARITY_TOLERANCE.
 - ``VELOCITY``: q̇_i and (J̇m·ẋ)_i = (|ḋ_i|² + q̇_i²·d_i·(B_i − A_i))/(d_i·s_i),
@@ -66,6 +68,7 @@ __all__ = [
     "VELOCITY",
     "TREE",
     "TREE_ACCEL",
+    "RATES",
 ]
 
 #: A leg is serially singular when |sin| of the angle between its forearm and
@@ -87,6 +90,8 @@ OK, UNREACHABLE, SERIAL, PARALLEL, MIRRORED, NONFINITE = 0, 1, 2, 3, 4, 5
 
 # ---------------------------------------------------------------- evaluation levels
 IK, JACOBIAN, VELOCITY, TREE, TREE_ACCEL = 0, 1, 2, 3, 4
+#: VELOCITY's quantities without the joint angle q (Q not written): what the simplified dynamics need
+RATES = 5
 
 # ---------------------------------------------------------------- the constant table, one row a leg
 # u, t (their x, y: both lie in the base plane), o = rtp·u − A (so p = x + o), li, Li, li², Li², 2·li,
@@ -103,8 +108,6 @@ SWING_S, TILT_S = 12, 15  # three numbers each
 HEIGHT, TRANSMISSION = 18, 19
 OUT_COLUMNS = 20
 
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -172,10 +175,11 @@ def _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez):
 
 @njit(cache=True)
 def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
-    """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row ``out`` (OUT_COLUMNS,).
+    """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row i of ``out`` (4, OUT_COLUMNS).
 
     Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL); ``out`` holds the
-    quantities of every level reached. ẋ is read from level VELOCITY on.
+    quantities of every level reached. ẋ is read from level VELOCITY on. Level RATES: VELOCITY's
+    quantities except q (column Q is left as it was).
     """
     ux, uy, tx, ty = table[i, UX], table[i, UY], table[i, TX], table[i, TY]
     li, Li = table[i, ARM], table[i, FOREARM]
@@ -194,37 +198,40 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     sq = -(sin_phi * cos_psi + cos_phi * sin_psi)
     lc, ls = li * cq, li * sq
     dz = pz + ls  # forearm d = C − B: its z component
-    out[HEIGHT] = dz
+    out[i, HEIGHT] = dz
     if not dz < 0.0:
         return MIRRORED
-    q = -math.atan2(pz, a) - math.acos(cos_psi)
-    out[Q] = (q + _PI) % _TWO_PI - _PI
+    rates = level == RATES
+    if rates:
+        level = VELOCITY
+    else:
+        out[i, Q] = math.atan2(sq, cq)
     if level == IK:
         return OK
     ax, ay = lc * ux, lc * uy  # B − A = (ax, ay, −ls)
     dx, dy = px - ax, py - ay
     sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
     ds = dx * sx + dy * sy + dz * sz
-    out[TRANSMISSION] = abs(ds) / (li * Li)
+    out[i, TRANSMISSION] = abs(ds) / (li * Li)
     if abs(ds) < table[i, SERIAL_LIMIT]:
         return SERIAL
     jx, jy, jz = dx / ds, dy / ds, dz / ds
-    out[JX], out[JY], out[JZ] = jx, jy, jz
+    out[i, JX], out[i, JY], out[i, JZ] = jx, jy, jz
     if level == JACOBIAN:
         return OK
     qd = jx * v0 + jy * v1 + jz * v2
     ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd  # ḋ
     jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) / ds
-    out[QD], out[JD] = qd, jd
+    out[i, QD], out[i, JD] = qd, jd
     if level == VELOCITY:
         return OK
     du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
     lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz  # forearm direction in the arm frame
     tilt = math.asin(ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0))
-    cos_tilt = math.cos(tilt)
     den = lx * lx + lz * lz
+    cos_tilt = math.sqrt(den)  # |l| = 1: cos θ2 = √(lx² + lz²)
     swing_d, tilt_d, lxd, lzd = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez)
-    out[SWING], out[TILT], out[SWING_D], out[TILT_D] = math.atan2(-lx, -lz), tilt, swing_d, tilt_d
+    out[i, SWING], out[i, TILT], out[i, SWING_D], out[i, TILT_D] = math.atan2(-lx, -lz), tilt, swing_d, tilt_d
     if level == TREE:
         return OK
     # rows of ∂θ/∂x: the rates for ẋ = e_x, e_y, e_z (q̇ = Jm row, ḋ = e − s·q̇)
@@ -234,8 +241,8 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
         wy = (1.0 if col == 1 else 0.0) - sy * jc
         wz = (1.0 if col == 2 else 0.0) - sz * jc
         s1, s2, _, _ = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, jc, wx, wy, wz)
-        out[SWING_S + col] = s1
-        out[TILT_S + col] = s2
+        out[i, SWING_S + col] = s1
+        out[i, TILT_S + col] = s2
     # θ̈ at ẍ = 0: d̈ = (B − A)·q̇² − s·(J̇m·ẋ), then l̈ in the arm frame (see the module docstring)
     qd2 = qd * qd
     fx, fy, fz = (ax * qd2 - sx * jd) / Li, (ay * qd2 - sy * jd) / Li, (-ls * qd2 - sz * jd) / Li
@@ -243,16 +250,16 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     lxdd = cq * fu - sq * fz - 2.0 * qd * lzd + qd2 * lx - jd * lz
     lydd = ft
     lzdd = sq * fu + cq * fz + 2.0 * qd * lxd + qd2 * lz + jd * lx
-    out[SWING_A0] = (lz * lxdd - lx * lzdd) / den - swing_d * 2.0 * (lx * lxd + lz * lzd) / den
-    out[TILT_A0] = (lydd + ly * tilt_d * tilt_d) / cos_tilt
+    out[i, SWING_A0] = (lz * lxdd - lx * lzdd) / den - swing_d * 2.0 * (lx * lxd + lz * lzd) / den
+    out[i, TILT_A0] = (lydd + ly * tilt_d * tilt_d) / cos_tilt
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def point(table, x0, x1, x2, v0, v1, v2, level, out):
     """All four legs at one plate state into ``out`` (4, OUT_COLUMNS): (status, first failing leg)."""
     for i in range(4):
-        status = leg(table, i, x0, x1, x2, v0, v1, v2, level, out[i])
+        status = leg(table, i, x0, x1, x2, v0, v1, v2, level, out)
         if status != OK:
             return status, i
     return OK, -1
@@ -410,9 +417,10 @@ class Legs:
                        f"from the elbow circle, {-short * 1e3:.2f} mm less than the forearm length {Li[k]:.4f} m "
                        "(too close to the base)")
             raise UnreachableError(msg, leg=k, shortfall=short)
-        row = np.zeros(OUT_COLUMNS)
+        rows = np.zeros((N_LEGS, OUT_COLUMNS))
+        row = rows[leg_index] if 0 <= leg_index < N_LEGS else rows[0]
         if status in (MIRRORED, SERIAL):  # the diagnostics the kernel wrote before refusing
-            leg(self.table, leg_index, x[0], x[1], x[2], 0.0, 0.0, 0.0, JACOBIAN, row)
+            leg(self.table, leg_index, x[0], x[1], x[2], 0.0, 0.0, 0.0, JACOBIAN, rows)
         if status == MIRRORED:
             height = float(row[HEIGHT])
             raise UnreachableError(

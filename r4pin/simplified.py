@@ -176,11 +176,11 @@ class SimplifiedModel(BuiltinModel):
 
 
 # ---------------------------------------------------------------- kernels
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
     """One pass over the legs: (status, leg, JmᵀJm (6), Jmᵀ·J̇m·ẋ (3), Jmᵀ·τ (3)); Jm rows stay in ``work``."""
     a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
-    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.VELOCITY, work)
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.RATES, work)
     if status != legs.OK:
         return status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
     for i in range(4):
@@ -209,7 +209,7 @@ def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work):
         (itot * c0, itot * c1, itot * c2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
     """(status, leg, ẍ0, ẍ1, ẍ2) of eq. (7)."""
     status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2) = _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3,

@@ -104,29 +104,26 @@ class TreeAssembly:
             self.legs.raise_for(status, x, i)
 
 
-@njit(cache=True)
-def _put(index, j, value, out):
-    for k in range(index.shape[1]):
-        if index[j, k] >= 0:
-            out[index[j, k]] = value
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _write(work, x0, x1, x2, v0, v1, v2, q_index, v_index, q_out, v_out):
-    """The tree's q, v from evaluated legs (``work``, level TREE or more) through the index maps."""
-    for i in range(4):
-        _put(q_index, i, work[i, legs.Q], q_out)
-        _put(v_index, i, work[i, legs.QD], v_out)
-        _put(q_index, 4 + 2 * i, work[i, legs.SWING], q_out)
-        _put(v_index, 4 + 2 * i, work[i, legs.SWING_D], v_out)
-        _put(q_index, 5 + 2 * i, work[i, legs.TILT], q_out)
-        _put(v_index, 5 + 2 * i, work[i, legs.TILT_D], v_out)
-    _put(q_index, 12, x0, q_out)
-    _put(q_index, 13, x1, q_out)
-    _put(q_index, 14, x2, q_out)
-    _put(v_index, 12, v0, v_out)
-    _put(v_index, 13, v1, v_out)
-    _put(v_index, 14, v2, v_out)
+    """The tree's q, v from evaluated legs (``work``, level TREE or more) through the index maps
+    (r4pin-order coordinate j: motors 0–3, then swing and tilt of each leg, then the plate's x)."""
+    for j in range(15):
+        if j < 4:
+            a, b = work[j, legs.Q], work[j, legs.QD]
+        elif j < 12:
+            i, tilt = (j - 4) // 2, (j - 4) % 2
+            a = work[i, legs.TILT] if tilt else work[i, legs.SWING]
+            b = work[i, legs.TILT_D] if tilt else work[i, legs.SWING_D]
+        else:
+            a = x0 if j == 12 else (x1 if j == 13 else x2)
+            b = v0 if j == 12 else (v1 if j == 13 else v2)
+        for k in range(q_index.shape[1]):
+            if q_index[j, k] >= 0:
+                q_out[q_index[j, k]] = a
+        for k in range(v_index.shape[1]):
+            if v_index[j, k] >= 0:
+                v_out[v_index[j, k]] = b
 
 
 @njit(cache=True)
@@ -138,7 +135,7 @@ def assemble(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out
     return status, i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def basis(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out, s_out, a0_out):
     """:func:`assemble` plus S (rows through v_index) into s_out and a₀ into a0_out; (status, failing leg)."""
     status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.TREE_ACCEL, work)

@@ -29,7 +29,7 @@ __all__ = ["terms", "acceleration", "rk4_steps", "TERMS_SIZE"]
 TERMS_SIZE = 9
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def terms(table, p, index, x0, x1, x2, v0, v1, v2, work, q, v, s, a0, out):
     """M (out[0:6]) and h = c + g (out[6:9]) at the plate state (x, ẋ); the tree's q, v, S, a₀ into
     q, v, s, a0 (Pinocchio's order through ``index``); Jm rows into ``work``. Returns (status, leg)."""
@@ -40,7 +40,7 @@ def terms(table, p, index, x0, x1, x2, v0, v1, v2, work, q, v, s, a0, out):
     return legs.OK, -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, q, v, s, a0, out):
     """(status, leg, ẍ0, ẍ1, ẍ2): ẍ = M⁻¹·(Jmᵀ·(τ − τ_f(q̇)) − h)."""
     status, i = terms(table, p, index, x0, x1, x2, v0, v1, v2, work, q, v, s, a0, out)
@@ -50,8 +50,9 @@ def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, 
     w = friction[8]
     for j in range(4):
         t = t0 if j == 0 else (t1 if j == 1 else (t2 if j == 2 else t3))
-        rate = v[index[j, 0]]
-        t = t - friction[j] * rate - friction[4 + j] * math.tanh(rate / w)
+        if friction[j] != 0.0 or friction[4 + j] != 0.0:  # (no friction: τ_f = 0, and no tanh to pay)
+            rate = v[index[j, 0]]
+            t = t - friction[j] * rate - friction[4 + j] * math.tanh(rate / w)
         f0 += work[j, legs.JX] * t
         f1 += work[j, legs.JY] * t
         f2 += work[j, legs.JZ] * t

@@ -315,9 +315,12 @@ def _controller_check(args, out):
 
 # ---------------------------------------------------------------------------------------------- the list
 def _warm_models():
+    # every method the cases call, so that no first-use compilation falls inside an example's deadline
     for m in (simplified(), closed_loop()):
         m.forward_dynamics(robot().home, np.zeros(3), np.zeros(4))
+        m.inverse_dynamics(robot().home, np.zeros(3), np.zeros(3))
         m.task_space_terms(robot().home, np.zeros(3))
+        m.mass_matrix(robot().home)
     parallelogram().forward_dynamics(robot().home, np.zeros(3), np.zeros(4))
 
 

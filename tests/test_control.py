@@ -114,6 +114,30 @@ def test_default_gains_are_table_3_and_from_model_uses_the_model(params):
     assert m.kp == 8000
 
 
+def test_a_gain_assigned_between_samples_is_used(params, rng):
+    """compute() keeps the law's gains as one cached array: assigning kp (or the preload) mid-run must
+    change the next torque as eq. (6) says, by ΔKp·Hᵀ·e for the same error e (the state is restored)."""
+    q_ms, refs = measurement_sequence(rng, LEG_ERRORS, n=2)
+    c = CartesianPID(params)
+    c(0.0, q_ms[0], refs[0])
+    saved = c.state.copy()
+    before = c(TS, q_ms[1], refs[1])
+    e = c.error
+    c.state[:] = saved
+    c.kp = 9000.0
+    after = c(TS, q_ms[1], refs[1])
+    jm = inverse_jacobian(solve_forward_kinematics(q_ms[1], params).x, params)
+    h_t = jm @ np.linalg.inv(jm.T @ jm)  # Hᵀ, eq. (5)
+    np.testing.assert_allclose(after - before, 1000.0 * h_t @ e, rtol=1e-9, atol=1e-9)
+    c.state[:] = saved
+    c.preload = 2.0
+    loaded = c(TS, q_ms[1], refs[1])
+    np.testing.assert_allclose(jm.T @ (loaded - after), 0.0, atol=1e-9)
+    assert np.abs(loaded - after).max() > 0.1
+    with pytest.raises(ValueError):
+        c.limits[0] = 1.0  # the limits change by assignment only (the cache sees assignments)
+
+
 def test_preload_moves_nothing(params, rng):
     q_ms, refs = measurement_sequence(rng, LEG_ERRORS, n=1)
     plain = DualSpace(params)(0.0, q_ms[0], refs[0])

@@ -42,6 +42,12 @@ def test_every_level_matches_the_reference(p, rng):
     # levels are nested: a lower level writes the same first columns
     low = robot.evaluate(x, v, level=legs.VELOCITY)
     np.testing.assert_array_equal(low[..., :legs.JD + 1], out[..., :legs.JD + 1])
+    # RATES is VELOCITY without the angle: the same Jm, q̇, J̇m·ẋ (same source lines), column Q untouched
+    rates = np.full((len(x), 4, legs.OUT_COLUMNS), -7.0)
+    status, _, _ = legs.batch(robot.table, x, v, legs.RATES, rates)
+    assert status == legs.OK
+    np.testing.assert_array_equal(rates[..., legs.JX:legs.JD + 1], low[..., legs.JX:legs.JD + 1])
+    assert np.all(rates[..., legs.Q] == -7.0)
 
 
 @ROBOTS

@@ -52,6 +52,18 @@ MEASURED, REFERENCE = 0, 1
 DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
 
 
+_F64 = np.dtype(np.float64)
+
+
+def _ready(q, xd, vd, ad) -> bool:
+    """True if q is a (4,) and xd, vd, ad are (3,) C-contiguous float64 arrays: what the checked kernels take."""
+    nd = np.ndarray
+    return (type(q) is nd and type(xd) is nd and type(vd) is nd and type(ad) is nd
+            and q.shape == (4,) and xd.shape == vd.shape == ad.shape == (3,)
+            and q.dtype is _F64 and xd.dtype is _F64 and vd.dtype is _F64 and ad.dtype is _F64
+            and q.flags.c_contiguous and xd.flags.c_contiguous and vd.flags.c_contiguous and ad.flags.c_contiguous)
+
+
 class ControllerKernel(NamedTuple):
     """What a compiled run needs of a controller, all numbers (see r4pin.sampled_loop).
 
@@ -165,6 +177,21 @@ class Controller(ABC):
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
         self.state[S.LAMBDA] = math.nan
+        self.limits.flags.writeable = False  # changed by assignment only, so that the gains cache sees it
+
+    def __setattr__(self, name: str, value) -> None:
+        # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array).
+        object.__setattr__(self, name, value)
+        self.__dict__.pop("_law_array", None)
+
+    def law_array(self) -> np.ndarray:
+        """``law_gains()`` as the float64 array the compiled laws take, built once and again after any
+        attribute of the controller is assigned (the hot path of :meth:`compute` then passes no tuple)."""
+        cached = self.__dict__.get("_law_array")
+        if cached is None:
+            cached = np.array(self.law_gains(), dtype=float)
+            object.__setattr__(self, "_law_array", cached)
+        return cached
 
     def reset(self) -> None:
         """Forget the state of the previous run (estimates, integrals, previous errors).
@@ -242,7 +269,7 @@ class Controller(ABC):
         if model is None:
             model = PlantKernel(0, self._legs.table, 0.0, 0.0, np.empty(0), np.empty((0, 1), dtype=np.int64),
                                 no_friction())
-        return ControllerKernel(kind, self._legs.table, np.array(self.law_gains(), dtype=float), self.state, model)
+        return ControllerKernel(kind, self._legs.table, self.law_array().copy(), self.state, model)
 
     def __repr__(self) -> str:
         inner = ", ".join(f"{k}={v:g}" for k, v in self.gains().items())
@@ -303,10 +330,13 @@ class Controller(ABC):
             t = real(t, "t", unit="s")
         if type(reference) is not TrajectorySample:
             reference = as_reference(reference)
+        xd, vd, ad = reference
+        if _ready(q_measured, xd, vd, ad):  # the hot path
+            return t, q_measured, xd, vd, ad
         return (t, vector(q_measured, 4, "q_measured", finite=False),
-                vector(reference.position, 3, "reference.position", finite=False),
-                vector(reference.velocity, 3, "reference.velocity", finite=False),
-                vector(reference.acceleration, 3, "reference.acceleration", finite=False))
+                vector(xd, 3, "reference.position", finite=False),
+                vector(vd, 3, "reference.velocity", finite=False),
+                vector(ad, 3, "reference.acceleration", finite=False))
 
     def _fail(self, status: int, leg: int, side: int, x, q, xd, vd, ad, tau=None):
         """The typed error of a failed checked kernel: a non-finite argument, an overflow, or :meth:`_raise`'s."""
@@ -362,7 +392,7 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
 
     x_m = FK(q_m) by Gauss–Newton warm-started from the last two estimates in
     ``st`` (extrapolated linearly), Jm(x_m) into the rows of ``work`` (legs
-    level JACOBIAN). ``st``'s estimate history is updated on success only.
+    level RATES: Jm rows, no angle). ``st``'s estimate history is updated on success only.
     """
     held = st[S.HELD]
     e = S.EST
@@ -377,7 +407,7 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
                                          residual)
     if status != legs.OK:
         return status, -1, x0, x1, x2, zero
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.JACOBIAN, work)
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.RATES, work)  # Jm rows; q is not needed
     if status != legs.OK:
         return status, i, x0, x1, x2, zero
     a, b, c, d, f, h = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])

@@ -139,7 +139,7 @@ class ComputedTorque(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        table, gains = self._legs.table, self.law_gains()
+        table, gains = self._legs.table, self.law_array()
         mk = self._model_kernel
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
             status, leg, side, x0, x1, x2, tau = checked_law_tree(table, gains, self.state, t, q, xd, vd, ad,

@@ -106,7 +106,7 @@ class DualSpace(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        status, leg, side, x0, x1, x2, tau = checked_law(self._legs.table, self.law_gains(), self.state, t, q, xd, vd,
+        status, leg, side, x0, x1, x2, tau = checked_law(self._legs.table, self.law_array(), self.state, t, q, xd, vd,
                                                          ad)
         if status != legs.OK:
             self._fail(status, leg, side, (x0, x1, x2), q, xd, vd, ad, tau)

@@ -88,7 +88,7 @@ class JointPID(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        status, leg, tau = checked_law(self._legs.table, self.law_gains(), self.state, t, q, xd, vd, ad)
+        status, leg, tau = checked_law(self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad)
         if status != legs.OK:
             self._fail(status, leg, REFERENCE, None, q, xd, vd, ad, tau)
         return tau
