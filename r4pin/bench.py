@@ -43,6 +43,15 @@ starting Python to be sure; the arrays here are far below the sizes at
 which OpenBLAS starts threads, Pinocchio runs these algorithms on one
 thread and MuJoCo's ``mj_step`` is single-threaded). The process is pinned
 to one CPU (``os.sched_setaffinity``, where the OS has it) for the duration.
+
+On a shared or virtual machine a whole process can run in a slower state
+(seen on this project's 2-core machine: the pure-Python baseline at 0.17 µs
+in one process, 0.29–0.46 µs in the next, for the same code). ``processes``
+> 1 runs the benchmark in that many fresh processes, one after another,
+prints the report of the one with the fastest pure-Python baseline (every
+ratio still taken inside one process), and lists every process's key
+numbers after it, so that a comparison between two versions compares like
+with like.
 """
 
 from __future__ import annotations
@@ -64,7 +73,8 @@ from .simplified import SimplifiedModel
 from .simulation import simulate
 from .trajectories import Spiral, TrajectorySample
 
-__all__ = ["BENCH_SPIRAL", "BENCH_DURATION", "FULL_SPIRAL_SAMPLES", "Timing", "BenchReport", "measure", "run_bench"]
+__all__ = ["BENCH_SPIRAL", "BENCH_DURATION", "FULL_SPIRAL_SAMPLES", "Timing", "BenchReport", "measure", "run_bench",
+           "measure_in_processes"]
 
 #: The stretch every loop is timed on: a spiral whose radius reaches the
 #: paper's 0.125 m at 0.5 s (13π rad/s, as the paper's); runs start at t = 0.
@@ -520,7 +530,79 @@ def first_use_times(cache_dir: str | None = None) -> tuple[float, float, float, 
     return tuple(out)
 
 
-def run_bench(repeats: int = 5, quick: bool = False, first_use: bool = False) -> str:
+#: the pure-Python baseline's name: the timing that says which state a process ran in
+PYTHON_BASELINE = "pure-Python float loop (4 multiplies, 2 adds), per iteration"
+
+
+def report_to_json(report: BenchReport) -> str:
+    """``report`` as JSON (what a child process of :func:`measure_in_processes` prints)."""
+    import dataclasses
+    import json
+
+    return json.dumps(dataclasses.asdict(report))
+
+
+def report_from_json(text: str) -> BenchReport:
+    """The :class:`BenchReport` of :func:`report_to_json`'s text."""
+    import json
+
+    d = json.loads(text)
+    groups = {k: tuple(Timing(**t) for t in d[k]) for k in ("baselines", "controllers", "plants", "loops")}
+    return BenchReport(**groups, notes=tuple(d["notes"]), mujoco=d["mujoco"],
+                       full_spiral=tuple((p, float(w)) for p, w in d["full_spiral"]))
+
+
+_CHILD = """
+import sys
+from r4pin.bench import measure, report_to_json
+print(report_to_json(measure(int(sys.argv[1]), sys.argv[2] == "quick")))
+"""
+
+
+def measure_in_processes(processes: int, repeats: int = 5, quick: bool = False) -> list[BenchReport]:
+    """:func:`measure` in ``processes`` fresh Python processes, one after another (never two at once:
+    they would share the cores). Raises R4Error (with the end of its stderr) if a process fails."""
+    import subprocess
+    import sys
+
+    from .errors import R4Error
+
+    reports = []
+    for k in range(processes):
+        done = subprocess.run([sys.executable, "-c", _CHILD, str(repeats), "quick" if quick else "full"],
+                              capture_output=True, text=True, timeout=3600)
+        if done.returncode != 0:
+            tail = "\n".join(done.stderr.strip().splitlines()[-5:])
+            raise R4Error(f"bench process {k + 1} of {processes} failed (exit {done.returncode}): {tail}")
+        reports.append(report_from_json(done.stdout.strip().splitlines()[-1]))
+    return reports
+
+
+def fastest_state(reports: list[BenchReport]) -> int:
+    """Index of the report whose process ran the pure-Python baseline fastest."""
+    return min(range(len(reports)), key=lambda k: reports[k].find(PYTHON_BASELINE).per_item)
+
+
+def _process_lines(reports: list[BenchReport], best: int) -> list[str]:
+    out = ["", f"processes ({len(reports)}, one after another; the report above is process {best + 1}, the fastest "
+           "pure-Python baseline):"]
+    for k, r in enumerate(reports):
+        base = r.find(PYTHON_BASELINE)
+        cl, mj = r.find("loop: DualSpace + closed-loop plant"), r.find("loop: DualSpace + MuJoCo mj_step")
+        dual = r.find("DualSpace (Table 3 gains, Kffc = Mtot, Kffa = Itot)")
+        parts = [f"baseline {base.per_item * 1e6:.2f} µs"]
+        if dual is not None:
+            parts.append(f"DualSpace alone {dual.per_item * 1e6:.2f} µs")
+        if cl is not None:
+            parts.append(f"closed-loop loop {cl.per_item * 1e6:.2f} µs")
+        if cl is not None and mj is not None:
+            parts.append(f"/ MuJoCo loop {cl.per_item / mj.per_item:.3f}")
+        parts += [f"20 s spiral {plant} {wall:.1f} s" for plant, wall in r.full_spiral]
+        out.append(f"  {k + 1}{' *' if k == best else '  '} " + ", ".join(parts))
+    return out
+
+
+def run_bench(repeats: int = 5, quick: bool = False, first_use: bool = False, processes: int = 1) -> str:
     """Run the benchmark and return its report (the text ``r4pin bench`` prints).
 
     Args:
@@ -528,8 +610,18 @@ def run_bench(repeats: int = 5, quick: bool = False, first_use: bool = False) ->
         quick: a short stretch (0.02 s) for a smoke test.
         first_use: also time the compilation of the hot path on first use (a fresh process with an empty
             numba cache, then one with the cache filled; a minute or more).
+        processes: 1 (this process) or more: fresh processes one after another, the fastest state's
+            report shown (see the module docstring).
     """
-    text = format_report(measure(repeats, quick))
+    from ._validate import whole
+
+    processes = whole(processes, "processes", low=1, high=50)
+    if processes == 1:
+        text = format_report(measure(repeats, quick))
+    else:
+        reports = measure_in_processes(processes, repeats, quick)
+        best = fastest_state(reports)
+        text = format_report(reports[best]) + "\n" + "\n".join(_process_lines(reports, best))
     if first_use:
         cold_import, cold, warm_import, warm = first_use_times()
         text += (f"\n\nfirst use (fresh process, one short run of each built-in controller on each plant):\n"

@@ -448,7 +448,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
-    print(run_bench(repeats=args.repeats, quick=args.quick, first_use=args.first_use))
+    print(run_bench(repeats=args.repeats, quick=args.quick, first_use=args.first_use, processes=args.processes))
     return 0
 
 
@@ -880,11 +880,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _command(sub, "bench", "per-sample wall times against MuJoCo, one core",
                  "Time the 10 kHz hot path on one core: controller, plant steps, whole loops, and the same MJCF "
-                 "in MuJoCo (with the mujoco extra).", ["r4pin bench --quick"], _cmd_bench)
+                 "in MuJoCo (with the mujoco extra).", ["r4pin bench --quick", "r4pin bench --processes 3"], _cmd_bench)
     p.add_argument("--repeats", type=_positive_int, default=5, help="repetitions, median reported")
     p.add_argument("--quick", action="store_true", help="fewer iterations")
     p.add_argument("--first-use", action="store_true",
                    help="also time the hot path's compilation on first use (empty numba cache; a minute or more)")
+    p.add_argument("--processes", type=_positive_int, default=1,
+                   help="run it in N fresh processes one after another and show the one whose pure-Python baseline "
+                   "was fastest, then every process's key numbers (a shared machine may run a whole process in a "
+                   "slower state)")
 
     p = _command(sub, "capability", "acceleration capability at a plate state: the set bounded torques reach, failures",
                  "The exact set of plate accelerations reachable with |τ_i| ≤ Γmax at one plate state (the image of "

@@ -323,3 +323,32 @@ def test_bench_quick_report_has_every_line():
                    "targets:", "20 s spiral on the closed-loop plant", "extrapolated"):
         assert needle in text, needle
     assert ("MuJoCo loop" in text) or ("MuJoCo not available" in text)
+
+
+def test_bench_report_survives_json():
+    """What a child process prints is read back as the same report (every field, every number)."""
+    from r4pin.bench import BenchReport, Timing, report_from_json, report_to_json
+
+    t = [Timing(f"line {k}", 1e-6 * (k + 1) / 3, 1e-7 * k, 2e-6 + k, 2001 + k) for k in range(5)]
+    report = BenchReport((t[0],), (t[1], t[2]), (t[3],), (t[4],), ("a note", "ünïcode µs"), None,
+                         (("closed-loop", 3.9), ("simplified", 1.3)))
+    assert report_from_json(report_to_json(report)) == report
+    assert report_from_json(report_to_json(BenchReport((), (), (), (), (), "no MuJoCo"))).mujoco == "no MuJoCo"
+
+
+def test_bench_in_processes_shows_the_fastest_state():
+    """Two fresh processes: the report shown is the one whose pure-Python baseline was lowest, as read
+    back from the per-process lines (parsed here, not taken from the code's own choice)."""
+    import re
+
+    from r4pin.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="processes"):
+        run_bench(repeats=1, quick=True, processes=0)
+    text = run_bench(repeats=1, quick=True, processes=2)
+    rows = re.findall(r"^  ([12])( \*|  ) baseline ([\d.]+) µs", text, re.M)
+    assert [r[0] for r in rows] == ["1", "2"] and sum(r[1] == " *" for r in rows) == 1
+    best = min(rows, key=lambda r: float(r[2]))
+    assert best[1] == " *"
+    shown = re.search(r"pure-Python float loop \(4 multiplies, 2 adds\), per iteration\s+([\d.]+) µs", text)
+    assert abs(float(shown.group(1)) - float(best[2])) <= 0.005 + 1e-9

@@ -68,4 +68,8 @@ def test_compare_summaries_finds_changes():
     b = {"versions": {"r4pin": "2"}, "x": {"y": [1.0, 2.0 + 1e-3], "z": "s"}}
     assert compare_summaries(a, a) == []
     assert compare_summaries(a, b) == ["/x/y[1]: committed 2.001, fresh 2.0"]
+    # the identification's design-dependent numbers at their own tolerances (validation.report.LOOSER)
+    k = {"identification": {"design": {"condition_number": 100.0}, "theta": [1.0]}}
+    assert compare_summaries({"identification": {"design": {"condition_number": 105.0}, "theta": [1.0005]}}, k) == []
+    assert len(compare_summaries({"identification": {"design": {"condition_number": 120.0}, "theta": [1.002]}}, k)) == 2
     assert compare_summaries({"x": {}}, {"x": {"k": 1}}) == ["/x/k: missing from the fresh run"]

@@ -456,8 +456,28 @@ def _versions() -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- check
+#: Parts of the summary compared at a looser relative tolerance than the default, and why. The
+#: identification's excitation is an SLSQP optimum (r4pin.identification.excitation): its iterates follow
+#: the last bits of the objective, so the design, and what is estimated from data simulated along it,
+#: moves with round-off elsewhere in the code. Measured: one ulp in the leg kernel's q (atan2(sin q, cos q)
+#: instead of −atan2(c, a) − acos(K/R)) moved the designs' condition numbers by up to 4.4 % and every
+#: other identification number by at most 1.6e-5 relative; the tolerances below leave a margin of 2× and
+#: 60×. The identification's physics (parameters recovered from ideal data to 1e-12, the base-parameter
+#: rank) is tested against the simulator's truth in tests/test_identification.py, not here.
+LOOSER = (("/identification/", "condition_number", 0.1), ("/identification/", "", 1e-3))
+
+
+def _rtol(path: str, rtol: float) -> float:
+    for prefix, part, loose in LOOSER:
+        if path.startswith(prefix) and part in path:
+            return max(rtol, loose)
+    return rtol
+
+
 def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: float = 1e-9, path: str = "") -> list:
-    """Differences between two summaries' numbers (versions ignored); [] when they agree."""
+    """Differences between two summaries' numbers (versions ignored); [] when they agree.
+
+    Numbers agree within ``rtol`` (relative) or ``atol``; the parts named in :data:`LOOSER` at theirs."""
     diffs = []
     if isinstance(committed, dict):
         if not isinstance(fresh, dict):
@@ -480,7 +500,8 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
             diffs += compare_summaries(a, b, rtol, atol, f"{path}[{i}]")
         return diffs
     if isinstance(committed, float) or isinstance(fresh, float):
-        if committed is None or fresh is None or not math.isclose(fresh, committed, rel_tol=rtol, abs_tol=atol):
+        if committed is None or fresh is None or not math.isclose(fresh, committed, rel_tol=_rtol(path, rtol),
+                                                                  abs_tol=atol):
             diffs.append(f"{path}: committed {committed}, fresh {fresh}")
         return diffs
     if fresh != committed:
