@@ -17,6 +17,8 @@ level by level:
   (cos φ = a/R, cos ψ = K/R, no trigonometric call) and q = atan2(sin q,
   cos q), in (−π, π]. The plate must hang below the elbow (d_i·ẑ < 0): the
   mirrored assembly above it is refused.
+- ``RATES``: what VELOCITY gives (below) without q itself, for the
+  dynamics, which need only Jm and J̇m·ẋ.
 - ``JACOBIAN``: row i of Jm (q̇ = Jm·ẋ, paper eq. 2): d_iᵀ/(d_i·s_i) with
   s_i = ∂B_i/∂q_i; refused when |d_i·s_i|/(li·Li) < SERIAL_SINGULARITY_TOLERANCE.
 - ``VELOCITY``: q̇_i and (J̇m·ẋ)_i = (|ḋ_i|² + q̇_i²·d_i·(B_i − A_i))/(d_i·s_i),
@@ -107,7 +109,6 @@ Q, JX, JY, JZ, QD, JD, SWING, TILT, SWING_D, TILT_D, SWING_A0, TILT_A0 = range(1
 SWING_S, TILT_S = 12, 15  # three numbers each
 HEIGHT, TRANSMISSION = 18, 19
 OUT_COLUMNS = 20
-
 
 
 @dataclass(frozen=True)

@@ -136,6 +136,11 @@ def test_a_gain_assigned_between_samples_is_used(params, rng):
     assert np.abs(loaded - after).max() > 0.1
     with pytest.raises(ValueError):
         c.limits[0] = 1.0  # the limits change by assignment only (the cache sees assignments)
+    mine = np.full(4, 20.0)
+    c.limits = mine  # kept as a read-only copy: the caller's array stays the caller's
+    mine[0] = 1.0
+    assert c.limits.tolist() == [20.0] * 4 and not c.limits.flags.writeable
+    assert c.law_array()[-10:-6].tolist() == [20.0] * 4  # the distribution block's bounds, rebuilt
 
 
 def test_preload_moves_nothing(params, rng):

@@ -177,10 +177,13 @@ class Controller(ABC):
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
         self.state[S.LAMBDA] = math.nan
-        self.limits.flags.writeable = False  # changed by assignment only, so that the gains cache sees it
 
     def __setattr__(self, name: str, value) -> None:
-        # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array).
+        # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array); the
+        # limits are kept as a read-only copy, so that they change by assignment only.
+        if name == "limits" and isinstance(value, np.ndarray):
+            value = np.array(value, dtype=float)
+            value.flags.writeable = False
         object.__setattr__(self, name, value)
         self.__dict__.pop("_law_array", None)
 
