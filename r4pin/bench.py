@@ -590,7 +590,7 @@ def _process_lines(reports: list[BenchReport], best: int) -> list[str]:
         base = r.find(PYTHON_BASELINE)
         cl, mj = r.find("loop: DualSpace + closed-loop plant"), r.find("loop: DualSpace + MuJoCo mj_step")
         dual = r.find("DualSpace (Table 3 gains, Kffc = Mtot, Kffa = Itot)")
-        parts = [f"baseline {base.per_item * 1e6:.2f} µs"]
+        parts = [f"baseline {base.per_item * 1e6:.3f} µs"]
         if dual is not None:
             parts.append(f"DualSpace alone {dual.per_item * 1e6:.2f} µs")
         if cl is not None:

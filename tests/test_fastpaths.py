@@ -348,7 +348,7 @@ def test_bench_in_processes_shows_the_fastest_state():
     text = run_bench(repeats=1, quick=True, processes=2)
     rows = re.findall(r"^  ([12])( \*|  ) baseline ([\d.]+) µs", text, re.M)
     assert [r[0] for r in rows] == ["1", "2"] and sum(r[1] == " *" for r in rows) == 1
-    best = min(rows, key=lambda r: float(r[2]))
-    assert best[1] == " *"
+    starred = next(r for r in rows if r[1] == " *")
+    assert float(starred[2]) <= min(float(r[2]) for r in rows)  # (a tie at the printed digits may go either way)
     shown = re.search(r"pure-Python float loop \(4 multiplies, 2 adds\), per iteration\s+([\d.]+) µs", text)
-    assert abs(float(shown.group(1)) - float(best[2])) <= 0.005 + 1e-9
+    assert abs(float(shown.group(1)) - float(starred[2])) <= 0.005 + 1e-9

@@ -70,6 +70,6 @@ def test_compare_summaries_finds_changes():
     assert compare_summaries(a, b) == ["/x/y[1]: committed 2.001, fresh 2.0"]
     # the identification's design-dependent numbers at their own tolerances (validation.report.LOOSER)
     k = {"identification": {"design": {"condition_number": 100.0}, "theta": [1.0]}}
-    assert compare_summaries({"identification": {"design": {"condition_number": 105.0}, "theta": [1.0005]}}, k) == []
-    assert len(compare_summaries({"identification": {"design": {"condition_number": 120.0}, "theta": [1.002]}}, k)) == 2
+    assert compare_summaries({"identification": {"design": {"condition_number": 140.0}, "theta": [1.0005]}}, k) == []
+    assert len(compare_summaries({"identification": {"design": {"condition_number": 210.0}, "theta": [1.002]}}, k)) == 2
     assert compare_summaries({"x": {}}, {"x": {"k": 1}}) == ["/x/k: missing from the fresh run"]

@@ -460,11 +460,12 @@ def _versions() -> dict:
 #: identification's excitation is an SLSQP optimum (r4pin.identification.excitation): its iterates follow
 #: the last bits of the objective, so the design, and what is estimated from data simulated along it,
 #: moves with round-off elsewhere in the code. Measured: one ulp in the leg kernel's q (atan2(sin q, cos q)
-#: instead of −atan2(c, a) − acos(K/R)) moved the designs' condition numbers by up to 4.4 % and every
-#: other identification number by at most 1.6e-5 relative; the tolerances below leave a margin of 2× and
-#: 60×. The identification's physics (parameters recovered from ideal data to 1e-12, the base-parameter
-#: rank) is tested against the simulator's truth in tests/test_identification.py, not here.
-LOOSER = (("/identification/", "condition_number", 0.1), ("/identification/", "", 1e-3))
+#: instead of −atan2(c, a) − acos(K/R)) moved the designs' condition numbers by up to 4.4 % (quick report)
+#: and 23 % (full report: 11.97 → 9.24 for form (a) dumbbell), and every other identification number by
+#: at most 1.6e-5 relative; the tolerances below leave a margin of 2× and 60×. The identification's
+#: physics (parameters recovered from ideal data to 1e-12, the base-parameter rank) is tested against the
+#: simulator's truth in tests/test_identification.py, not here.
+LOOSER = (("/identification/", "condition_number", 0.5), ("/identification/", "", 1e-3))
 
 
 def _rtol(path: str, rtol: float) -> float:
