@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 __all__ = ["atomic_writer", "atomic_write_bytes", "atomic_write_text", "replaced_folder", "remove_stale",
-           "temporary_name"]
+           "temporary_name", "process_alive"]
 
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]
 _TEMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)-(?P<host>[0-9a-f]{6})\.[0-9a-z]+\.(?P<kind>tmp|stream|new|old)$")
@@ -58,7 +58,9 @@ def temporary_name(target: str | os.PathLike, kind: str) -> Path:
     return target.with_name(f".{target.name}.{os.getpid()}-{_HOST}.{secrets.token_hex(4)}.{kind}")
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """True unless process ``pid`` is known to be gone (another user's process counts as alive; on Windows,
+    where ``os.kill(pid, 0)`` would send CTRL_C_EVENT, every process does)."""
     if sys.platform == "win32":  # os.kill(pid, 0) would send CTRL_C_EVENT: never treat a temporary as stale
         return True
     try:
@@ -73,7 +75,7 @@ def _alive(pid: int) -> bool:
 def _stale(entry: os.DirEntry | Path) -> re.Match | None:
     m = _TEMP.match(entry.name)
     if m is not None:
-        return m if m["host"] == _HOST and int(m["pid"]) != os.getpid() and not _alive(int(m["pid"])) else None
+        return m if m["host"] == _HOST and int(m["pid"]) != os.getpid() and not process_alive(int(m["pid"])) else None
     legacy = _LEGACY.match(entry.name)
     try:
         if legacy is not None and time.time() - entry.stat().st_mtime > _LEGACY_AGE:
@@ -110,14 +112,18 @@ def remove_stale(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
+def _umask() -> int:
+    umask = os.umask(0)  # the only portable way to read the umask is to set it
+    os.umask(umask)
+    return umask
+
+
 def _new_file_mode(path: Path) -> int:
     """The mode ``open(path, "w")`` would give: the existing file's bits, else 0o666 less the umask."""
     try:
         return path.stat().st_mode & 0o7777
     except FileNotFoundError:
-        umask = os.umask(0)  # the only portable way to read the umask is to set it
-        os.umask(umask)
-        return 0o666 & ~umask
+        return 0o666 & ~_umask()
 
 
 @contextlib.contextmanager
@@ -258,9 +264,7 @@ def _swap(new: Path, dest: Path, keep: Callable[[str], bool]) -> None:
     """Put ``new`` at ``dest``; raises OSError only if ``new`` is not in place (cleanup errors are left to
     :func:`_recover` of the next swap)."""
     if not dest.exists():
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(new, 0o777 & ~umask)
+        os.chmod(new, 0o777 & ~_umask())
         os.rename(new, dest)
         _sync_folder(dest.parent)
         return

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_bytes
 from .capability import STANDARD_GRAVITY
 from .capability_maps import WORKSPACE_RADIUS, WORKSPACE_Z, CapabilityMap
 from .errors import InvalidInputError
-from .params import atomic_write_bytes
 
 __all__ = ["plot_capability_maps"]
 

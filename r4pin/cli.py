@@ -110,6 +110,17 @@ def _write_result(write, path, command: str):
         raise OSError(exc.errno, f"{problem}, nor in {' or '.join(map(str, fallbacks))}") from exc
 
 
+def _text_writer(text: str):
+    """A ``write(path) -> path`` for :func:`_write_result` that writes ``text`` atomically."""
+    from .atomic import atomic_write_text
+
+    def write(path):
+        atomic_write_text(path, text)
+        return path
+
+    return write
+
+
 # ------------------------------------------------------------------------------------------ commands
 def _cmd_home(args: argparse.Namespace) -> int:
     from .home import home_table
@@ -514,7 +525,6 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
     config = _identify_config(args)  # raises the typed errors before any simulation
     from .identification import run_identification
-    from .params import atomic_write_text
     from .paths import check_output_path
 
     if args.out:
@@ -524,8 +534,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     out.pop("objects")
     print(_identify_table(out))
     if args.out:
-        text = json.dumps(out, indent=1, sort_keys=True) + "\n"
-        path, lost = _write_result(lambda p: (atomic_write_text(p, text), p)[1], args.out, "identify")
+        path, lost = _write_result(_text_writer(json.dumps(out, indent=1, sort_keys=True) + "\n"), args.out,
+                                   "identify")
         print(f"wrote {path}")
         return 0 if lost is None else 1
     return 0
@@ -659,10 +669,10 @@ def _cmd_cycle(args: argparse.Namespace) -> int:
     from .params import R4Params
     from .paths import check_output_path
     from .timing import adept_cycle, optimal_cycle, paper_cycle, waypoint_cycle
+    from .timing.verification import check_move
 
     if args.out:
         args.out = check_output_path(args.out, "--out")
-    from .timing.verification import check_move
 
     params = R4Params.load(args.params) if args.params else R4Params()
     if args.model == "simplified":
@@ -687,10 +697,8 @@ def _cmd_cycle(args: argparse.Namespace) -> int:
     print(f"  peak acceleration {out['peak_acceleration_g']:.1f} G")
     print(f"  max torque usage  {out['max_usage']:.4f} (inverse dynamics at 8 instants a grid segment)")
     if args.out:
-        from .params import atomic_write_text
-
-        text = json.dumps(out, indent=1, sort_keys=True) + "\n"
-        path, lost = _write_result(lambda p: (atomic_write_text(p, text), p)[1], args.out, "cycle")
+        path, lost = _write_result(_text_writer(json.dumps(out, indent=1, sort_keys=True) + "\n"), args.out,
+                                   "cycle")
         print(f"\nwrote {path}")
         return 0 if lost is None else 1
     return 0

@@ -48,9 +48,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_text
 from .errors import InvalidParameterError, ModelFileError
 from .kinematics import leg_geometry
-from .params import N_LEGS, R4Params, atomic_write_text, read_toml
+from .params import N_LEGS, R4Params, read_toml
 from .paths import ROBOTS_DIR
 
 __all__ = [

@@ -51,6 +51,7 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from .atomic import atomic_write_text
 from .description import (
     PLATE_THICKNESS,
     ROD_RADIUS,
@@ -66,7 +67,7 @@ from .description import (
     srdf_document,
 )
 from .kinematics import leg_geometry
-from .params import N_LEGS, R4Params, atomic_write_text
+from .params import N_LEGS, R4Params
 from .paths import ROBOTS_DIR
 
 __all__ = [

@@ -69,13 +69,13 @@ def export(kind: str, out: str | Path, robot: str = "r4", params: R4Params | Non
     ``all`` writes the whole description folder ``<robot>_description/``
     as shipped, README included.
     """
+    from .atomic import atomic_write_text
     from .description import closures_string, srdf_string, urdf_string
     from .description_parallelogram import (
         parallelogram_closures_string,
         parallelogram_srdf_string,
         parallelogram_urdf_string,
     )
-    from .params import atomic_write_text
     from .paths import ROBOTS_DIR
 
     _check(kind, robot)

@@ -74,6 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_text
 from .description import (
     PLATE_THICKNESS,
     ROD_RADIUS,
@@ -85,7 +86,7 @@ from .description import (
 )
 from .errors import InvalidInputError, InvalidParameterError, ModelFileError, R4Error
 from .kinematics import leg_geometry
-from .params import N_LEGS, R4Params, atomic_write_text
+from .params import N_LEGS, R4Params
 
 __all__ = [
     "INSTALL_HINT",

@@ -18,7 +18,7 @@ import tomli_w
 
 from . import _validate
 from ._validate import array, describe, real
-from .atomic import atomic_write_bytes, atomic_write_text  # noqa: F401  (re-exported: their home was here)
+from .atomic import atomic_write_text
 from .errors import InvalidParameterError, ModelFileError, R4Error
 
 __all__ = ["R4Params", "PAPER_ITOT", "PAPER_MTOT", "N_LEGS"]

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from .errors import InvalidInputError
 
-__all__ = ["ROBOTS_DIR", "PACKAGE_DIR", "source_checkout", "check_output_path", "inside_installed_packages"]
+__all__ = ["ROBOTS_DIR", "PACKAGE_DIR", "source_checkout", "check_output_path", "inside_installed_packages",
+           "first_existing"]
 
 #: The installed r4pin package folder.
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -86,14 +87,21 @@ def check_output_path(path: str | os.PathLike, what: str, directory: bool = Fals
             raise InvalidInputError(f"{what} {p}: exists and is not a folder")
     elif p.is_dir():
         raise InvalidInputError(f"{what} {p}: is a folder, a file name is needed")
-    existing = p if directory and not as_set and p.is_dir() else p.parent
-    while not existing.exists() and existing != existing.parent:  # folders still to be made: the first
-        existing = existing.parent                                 # existing one must be writable
+    # the folders still to be made are made in the first existing one: that one must be writable
+    existing = first_existing(p if directory and not as_set and p.is_dir() else p.parent)
     if not existing.is_dir():
         raise InvalidInputError(f"{what} {p}: cannot write in {existing}: it is not a folder")
     problem = _cannot_write(existing)
     if problem:
         raise InvalidInputError(f"{what} {p}: cannot write in {existing}: {problem}")
+    return p
+
+
+def first_existing(path: str | os.PathLike) -> Path:
+    """``path`` or its nearest ancestor that exists (the folder an output's missing folders would be made in)."""
+    p = Path(path)
+    while not p.exists() and p != p.parent:
+        p = p.parent
     return p
 
 

@@ -128,13 +128,12 @@ def fitting_options(samples: int, sample_time: float, record_every: int, streami
         if 0 < most < samples:
             options.append(f"a run of at most {most * sample_time:.6g} s (duration=)")
     if not streaming:
-        room = memory - min(samples, CHUNK) * CHUNK_SAMPLE_BYTES - (
-            samples * WHOLE_REFERENCE_BYTES if whole_reference else 0)
+        stream = run_cost(samples, record_every, True, whole_reference)  # the run's memory without its record
+        room = memory - stream.memory
         if room > 2 * ROW_BYTES:
             every = max(record_every + 1, math.ceil(2 * ROW_BYTES * samples / room))
             if every < samples:
                 options.append(f"recording every {every}-th sample (record_every={every})")
-        stream = run_cost(samples, record_every, True, whole_reference)
         if stream.memory <= memory:
             options.append(f"streaming the record to a file (out=PATH: about {stream.memory / 1e6:.0f} MB of memory, "
                            f"{stream.disk / 1e9:.1f} GB of disk)")

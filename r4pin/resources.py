@@ -17,6 +17,7 @@ import shutil
 from pathlib import Path
 
 from .errors import ResourceLimitError
+from .paths import first_existing
 
 __all__ = ["available_memory", "available_disk", "require", "format_bytes"]
 
@@ -110,9 +111,7 @@ def available_memory() -> int | None:
 
 def available_disk(path: str | os.PathLike) -> int | None:
     """Free disk [bytes] for an unprivileged writer in the folder that holds (or will hold) ``path``."""
-    p = Path(path).expanduser().absolute()
-    while not p.exists() and p != p.parent:
-        p = p.parent
+    p = first_existing(Path(path).expanduser().absolute())
     try:
         return shutil.disk_usage(p if p.is_dir() else p.parent).free
     except OSError:

@@ -26,7 +26,7 @@ def _run(*args, **kwargs):
 
 # ------------------------------------------------------------------------------------------ file modes
 def test_written_files_get_the_umask_mode(tmp_path):
-    from r4pin.params import atomic_write_text
+    from r4pin.atomic import atomic_write_text
 
     old = os.umask(0o027)
     try:

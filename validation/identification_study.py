@@ -14,8 +14,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import r4pin
+from r4pin.atomic import atomic_write_text
 from r4pin.identification import FULL, QUICK, dumbbell_realisation, measured_samples, run_identification
-from r4pin.params import atomic_write_text
 
 __all__ = ["identification_part", "SPIRAL_DURATION"]
 

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from r4pin.params import atomic_write_bytes  # noqa: E402
+from r4pin.atomic import atomic_write_bytes  # noqa: E402
 
 __all__ = ["save", "mass_matrix_error_maps", "eigenvalue_profile", "acceleration_error_cdf", "torque_comparison",
            "tracking_figure"]

@@ -40,7 +40,7 @@ import numpy as np
 
 import r4pin
 from r4pin import PAPER_ITOT, R4Params
-from r4pin.params import atomic_write_text
+from r4pin.atomic import atomic_write_text
 
 from . import fidelity as F
 from . import plots

@@ -20,6 +20,7 @@ import numpy as np
 
 import r4pin
 from r4pin import PAPER_ITOT
+from r4pin.atomic import process_alive
 from r4pin.study import CASES as LIBRARY_CASES
 from r4pin.study import RunConfig
 from r4pin.study import build as build_config
@@ -164,20 +165,10 @@ def _die_with_parent(parent: int) -> None:
     def watch():
         while True:
             time.sleep(0.5)
-            if os.getppid() != parent or not _alive(parent):
+            if os.getppid() != parent or not process_alive(parent):
                 os._exit(1)
 
     threading.Thread(target=watch, name="r4pin-parent-watch", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):
-        return True
-    return True
 
 
 def worker_pool(workers: int) -> ProcessPoolExecutor:
@@ -187,11 +178,6 @@ def worker_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now: pending runs cancelled, running workers killed."""
-    _stop(pool)
-
-
-def _stop(pool: ProcessPoolExecutor) -> None:
     """Stop a pool now: pending runs cancelled, running workers killed (their files are in the report's
     temporary folder, removed with it)."""
     processes = list(getattr(pool, "_processes", {}).values())  # the workers (CPython's executor)
@@ -225,7 +211,7 @@ def run_all(specs: list[RunSpec], out_dir: Path | None, workers: int = 2, progre
                 out[spec.key] = (spec, result, seconds)
                 bar.update()
         except BaseException:
-            _stop(pool)
+            stop_pool(pool)
             raise
         pool.shutdown(wait=True)
     bar.close()

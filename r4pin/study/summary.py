@@ -234,7 +234,7 @@ def write_summary(summary: StudySummary, out_dir, prefix: str = "") -> list[Path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..params import atomic_write_text
+    from ..atomic import atomic_write_text
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
