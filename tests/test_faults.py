@@ -50,11 +50,18 @@ def _is_old_set(folder: Path) -> bool:
         (folder / n).read_text() == f"old {n}" for n in ("report.md", "summary.json", "timing.json", "fig.png"))
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(out: Path, log: Path):
     # output to a file, not a pipe: a surviving worker would hold a pipe open and hang the test
+    # SIGINT at its default in the child, as for a command started from a terminal: a test runner started in
+    # the background (`cmd &` in a non-interactive shell, as CI may do) passes SIGINT on as ignored, and a
+    # Python that starts with SIGINT ignored keeps ignoring it (no KeyboardInterrupt), as it should
     with open(log, "w") as fh:
         proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_SCRIPT), str(out)], stdout=fh, stderr=fh,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=_sigint_default)
     parent = psutil.Process(proc.pid)
     deadline = time.monotonic() + WAIT
     while time.monotonic() < deadline:
