@@ -72,4 +72,11 @@ def test_compare_summaries_finds_changes():
     k = {"identification": {"design": {"condition_number": 100.0}, "theta": [1.0]}}
     assert compare_summaries({"identification": {"design": {"condition_number": 140.0}, "theta": [1.0005]}}, k) == []
     assert len(compare_summaries({"identification": {"design": {"condition_number": 210.0}, "theta": [1.002]}}, k)) == 2
+    # an estimate agrees within a tenth of its standard error (validation.report.STD_FRACTION), entry by entry
+    est = {"identification": {"idim": {"theta": [10.0, -5.0], "error": [9.0, -5.1], "std": [2.0, 0.5]}}}
+    near = {"identification": {"idim": {"theta": [10.19, -5.04], "error": [9.19, -5.14], "std": [2.0, 0.5]}}}
+    far = {"identification": {"idim": {"theta": [10.19, -5.06], "error": [9.0, -5.1], "std": [2.0, 0.5]}}}
+    assert compare_summaries(near, est) == []
+    assert compare_summaries(far, est) == ["/identification/idim/theta[0]: committed 10.0, fresh 10.19",
+                                           "/identification/idim/theta[1]: committed -5.0, fresh -5.06"]
     assert compare_summaries({"x": {}}, {"x": {"k": 1}}) == ["/x/k: missing from the fresh run"]

@@ -456,7 +456,15 @@ def _versions() -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- check
-#: Parts of the summary compared at a looser relative tolerance than the default, and why. The
+#: An estimate (a table with ``theta`` or ``error`` beside its standard errors ``std``) also agrees when
+#: every entry is within this fraction of its committed standard error. Why a fraction of σ: the last bit of
+#: the simulation changes the measured data by far less than the noise that sets σ (encoder counts that
+#: flip, out of hundreds of noisy samples), so it moves the estimate by a small fraction of σ, however
+#: ill-conditioned the regressor (σ grows with the conditioning too). Measured: form (b), realistic data,
+#: AVX-512 against AVX2 (same code), moved by up to 0.023 σ (3.6 % of the value); 0.1 leaves 4×.
+STD_FRACTION = 0.1
+
+#: Parts of the summary compared at looser tolerances than the default, and why. The
 #: identification's excitation is an SLSQP optimum (r4pin.identification.excitation): its iterates follow
 #: the last bits of the objective, so the design, and what is estimated from data simulated along it,
 #: moves with round-off elsewhere in the code. Measured: one ulp in the leg kernel's q (atan2(sin q, cos q)
@@ -465,20 +473,46 @@ def _versions() -> dict:
 #: at most 1.6e-5 relative; the tolerances below leave a margin of 2× and 60×. The identification's
 #: physics (parameters recovered from ideal data to 1e-12, the base-parameter rank) is tested against the
 #: simulator's truth in tests/test_identification.py, not here.
-LOOSER = (("/identification/", "condition_number", 0.5), ("/identification/", "", 1e-3))
+#:
+#: Form (b) on the realistic data is barely identified (κ ≈ 3e7, its error 380× the largest true
+#: parameter: the report says so). Between an AVX-512 and an AVX2 machine (same code) its standard
+#: errors, residual and payload σ moved by up to 2e-3 relative (0.02 leaves 10×), and its cross-validation,
+#: which predicts with that estimate, by 1.2 % (0.1 leaves 8×). Its estimates are compared by
+#: :data:`STD_FRACTION`; a change over σ ("…_over_std", a difference of two such estimates in units of σ)
+#: at 2·STD_FRACTION absolute. Entries: (path prefix, part of the path, relative, absolute tolerance); the
+#: first that matches applies.
+LOOSER = (("/identification/", "condition_number", 0.5, 0.0),
+          ("/identification/", "_over_std", 0.0, 2 * STD_FRACTION),
+          ("/identification/cross_validation/form_b/", "", 0.1, 0.0),
+          ("/identification/", "form_b", 0.02, 0.0),
+          ("/identification/", "", 1e-3, 0.0))
 
 
-def _rtol(path: str, rtol: float) -> float:
-    for prefix, part, loose in LOOSER:
+def _tolerances(path: str, rtol: float, atol: float) -> tuple[float, float]:
+    """(relative, absolute) tolerance of the number at ``path`` (:data:`LOOSER`)."""
+    for prefix, part, loose_r, loose_a in LOOSER:
         if path.startswith(prefix) and part in path:
-            return max(rtol, loose)
-    return rtol
+            return max(rtol, loose_r), max(atol, loose_a)
+    return rtol, atol
+
+
+def _within_std(fresh, committed, std) -> bool:
+    """True if the estimate ``fresh`` is within :data:`STD_FRACTION` of the standard errors ``std`` of
+    ``committed`` in every entry (lists of the same length; False otherwise)."""
+    lists = (fresh, committed, std)
+    if not all(isinstance(v, list) for v in lists) or len({len(v) for v in lists}) != 1:
+        return False
+    try:
+        return all(abs(a - b) <= STD_FRACTION * s for a, b, s in zip(fresh, committed, std, strict=True))
+    except TypeError:  # a None (not finite) or a nested entry: compared number by number instead
+        return False
 
 
 def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: float = 1e-9, path: str = "") -> list:
     """Differences between two summaries' numbers (versions ignored); [] when they agree.
 
-    Numbers agree within ``rtol`` (relative) or ``atol``; the parts named in :data:`LOOSER` at theirs."""
+    Numbers agree within ``rtol`` (relative) or ``atol``; the parts named in :data:`LOOSER` at theirs, and
+    an estimate also within :data:`STD_FRACTION` of its standard errors."""
     diffs = []
     if isinstance(committed, dict):
         if not isinstance(fresh, dict):
@@ -488,6 +522,8 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
                 continue
             if k not in fresh:
                 diffs.append(f"{path}/{k}: missing from the fresh run")
+            elif k in ("theta", "error") and _within_std(fresh[k], committed[k], committed.get("std")):
+                continue
             else:
                 diffs += compare_summaries(fresh[k], committed[k], rtol, atol, f"{path}/{k}")
         for k in fresh:
@@ -501,8 +537,8 @@ def compare_summaries(fresh: dict, committed: dict, rtol: float = 1e-6, atol: fl
             diffs += compare_summaries(a, b, rtol, atol, f"{path}[{i}]")
         return diffs
     if isinstance(committed, float) or isinstance(fresh, float):
-        if committed is None or fresh is None or not math.isclose(fresh, committed, rel_tol=_rtol(path, rtol),
-                                                                  abs_tol=atol):
+        rel, absolute = _tolerances(path, rtol, atol)
+        if committed is None or fresh is None or not math.isclose(fresh, committed, rel_tol=rel, abs_tol=absolute):
             diffs.append(f"{path}: committed {committed}, fresh {fresh}")
         return diffs
     if fresh != committed:
