@@ -5,8 +5,10 @@ after), the report folder holds the whole old report (as a set: every file the o
 killed run left is removed by the next write of that folder.
 
 To reach the worker pool at once, the report's first part (model fidelity, a minute of work that starts no
-process) is replaced by a stub in the child interpreter; the rest is the real command: the CLI, the report's
-folder swap and the simulation pool of validation/runs.py.
+process) is replaced by a stub in the child interpreter, and the quick report's simulations by the full
+report's (seconds each, where the quick ones take 0.1 s on a fast machine: the workers must still be
+simulating when the signal comes, and the command must not reach its end first); the rest is the real
+command: the CLI, the report's folder swap and the simulation pool of validation/runs.py.
 """
 
 import contextlib
@@ -31,6 +33,7 @@ _SCRIPT = """
 import sys
 from r4pin.validation import report
 report.fidelity_part = lambda out, quick, progress: {"figures": {}}
+report.reproduction_specs = lambda quick, full=report.reproduction_specs: full(False)
 from r4pin.cli import entry  # what the r4pin command runs
 entry(["report", "--quick", "--out", sys.argv[1], "--studies", "off", "--workers", "2", "--no-progress"])
 """
