@@ -55,6 +55,41 @@ def test_a_failed_sample_leaves_the_state_unchanged(params):
     np.testing.assert_array_equal(ctrl.state, before)
 
 
+def _forms(a):
+    """The same numbers as compute() may get them: a list, a read-only array, a strided view, a tuple."""
+    ro = np.array(a)
+    ro.flags.writeable = False
+    wide = np.zeros(2 * len(a))
+    wide[::2] = a
+    return [list(a), ro, wide[::2], tuple(a)]
+
+
+@pytest.mark.parametrize("make", [lambda p: DualSpace(p), lambda p: CartesianPID(p), lambda p: JointPID(p),
+                                  lambda p: ComputedTorque(SimplifiedModel(p))],
+                         ids=["dual-space", "pid", "joint-pid", "computed-torque"])
+def test_compute_takes_any_array_form_and_names_a_bad_one(params, rng, make):
+    # the checked laws have explicit numba signatures (C-contiguous float64): any other form is converted
+    # by compute() and must give the same torques, bit for bit (the same kernel on the same numbers)
+    q_ms, refs = measurement_sequence(rng, params)
+    reference = make(params)
+    want = [reference.compute(k * TS, q, r).copy() for k, (q, r) in enumerate(zip(q_ms, refs, strict=True))]
+    for form in range(4):
+        ctrl = make(params)
+        for k, (q, r) in enumerate(zip(q_ms, refs, strict=True)):
+            ref = TrajectorySample(*(_forms(v)[form] for v in r))
+            np.testing.assert_array_equal(ctrl.compute(k * TS, _forms(q)[form], ref), want[k])
+    ctrl = make(params)
+    with pytest.raises(r4pin.InvalidInputError, match="q_measured"):
+        ctrl.compute(0.0, np.zeros(5), refs[0])
+    with pytest.raises(r4pin.InvalidInputError, match="q_measured"):
+        ctrl.compute(0.0, np.zeros((4, 1)), refs[0])
+    with pytest.raises(r4pin.InvalidInputError, match="reference.velocity"):
+        ctrl.compute(0.0, q_ms[0], TrajectorySample(refs[0].position, np.zeros(2), refs[0].acceleration))
+    with pytest.raises(r4pin.InvalidInputError, match="reference.acceleration"):
+        ctrl.compute(0.0, q_ms[0], TrajectorySample(refs[0].position, refs[0].velocity, [0.0, 0.0, np.nan]))
+    np.testing.assert_array_equal(ctrl.state, make(params).state)  # refused calls leave the state as it was
+
+
 # --------------------------------------------------------------- eq. (6)
 def spec_eq6(p, gains, q_ms, refs):
     """Eq. (6) with the docs/model.md §3 discretisation, written out with the public functions."""

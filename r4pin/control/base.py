@@ -27,9 +27,10 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba import types as nbt
 
 from .. import _sym3, distribution_kernels, legs
-from .._validate import array, check_finite, describe, finite_result, real, robot, vector, whole
+from .._validate import array, describe, finite_result, real, robot, vector, whole
 from ..errors import InvalidInputError, InvalidParameterError, SingularityError
 from ..legs import INVERSE_LIMIT, Legs
 from ..params import N_LEGS, R4Params
@@ -52,16 +53,18 @@ MEASURED, REFERENCE = 0, 1
 DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
 
 
-_F64 = np.dtype(np.float64)
+#: numba types of a C-contiguous float64 vector and of a leg table (r4pin.legs: read-only), as the
+#: checked laws' signatures name them
+VECTOR, TABLE = nbt.float64[::1], nbt.Array(nbt.float64, 2, "C", readonly=True)
 
 
-def _ready(q, xd, vd, ad) -> bool:
-    """True if q is a (4,) and xd, vd, ad are (3,) C-contiguous float64 arrays: what the checked kernels take."""
-    nd = np.ndarray
-    return (type(q) is nd and type(xd) is nd and type(vd) is nd and type(ad) is nd
-            and q.shape == (4,) and xd.shape == vd.shape == ad.shape == (3,)
-            and q.dtype is _F64 and xd.dtype is _F64 and vd.dtype is _F64 and ad.dtype is _F64
-            and q.flags.c_contiguous and xd.flags.c_contiguous and vd.flags.c_contiguous and ad.flags.c_contiguous)
+def checked_signature(*model) -> nbt.Type:
+    """The numba signature of a checked law (what :meth:`Controller.compute` calls): status (int) of
+    table, gains, state, t, q, x_d, ẋ_d, ẍ_d, then ``model``'s argument types, then Γ out and the failure
+    record; float64 C-contiguous arrays. Explicit, so that numba refuses anything else (TypeError)
+    instead of compiling for it: the arguments a caller gave are converted only then
+    (:meth:`Controller._call`), and a checked call costs no per-array test in Python."""
+    return nbt.int64(TABLE, VECTOR, VECTOR, nbt.float64, VECTOR, VECTOR, VECTOR, VECTOR, *model, VECTOR, VECTOR)
 
 
 class ControllerKernel(NamedTuple):
@@ -177,6 +180,8 @@ class Controller(ABC):
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
         self.state[S.LAMBDA] = math.nan
+        #: where a checked law that failed leaves its leg, side and x_m (see :func:`failed`)
+        self._failure = np.zeros(FAILURE_SIZE)
 
     def __setattr__(self, name: str, value) -> None:
         # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array); the
@@ -327,25 +332,48 @@ class Controller(ABC):
         return tau
 
     def _arguments(self, t, q_measured, reference):
-        """compute()'s arguments as the checked kernels take them: (t, q (4,), x_d, ẋ_d, ẍ_d (3,) each), C-contiguous
-        float64 arrays. Types and shapes are checked here; finiteness by the kernel (:func:`nonfinite_input`)."""
+        """compute()'s arguments as the checked kernels take them: (t, q, x_d, ẋ_d, ẍ_d): t a finite float
+        here; the four arrays as given (checked by the kernel's signature, then :meth:`_call`, and by
+        :func:`bad_input`)."""
         if type(t) is not float or t - t != 0.0:  # t − t is 0 for a finite float only
             t = real(t, "t", unit="s")
         if type(reference) is not TrajectorySample:
             reference = as_reference(reference)
         xd, vd, ad = reference
-        if _ready(q_measured, xd, vd, ad):  # the hot path
-            return t, q_measured, xd, vd, ad
-        return (t, vector(q_measured, 4, "q_measured", finite=False),
-                vector(xd, 3, "reference.position", finite=False),
-                vector(vd, 3, "reference.velocity", finite=False),
-                vector(ad, 3, "reference.acceleration", finite=False))
+        return t, q_measured, xd, vd, ad
+
+    @staticmethod
+    def _converted(q, xd, vd, ad) -> tuple:
+        """compute()'s four arrays as (4,) and (3,) C-contiguous float64 arrays (a read-only one copied: numba
+        types it apart), or the typed error."""
+        out = []
+        for value, n, name in zip((q, xd, vd, ad), (4, 3, 3, 3), ARGUMENTS, strict=True):
+            a = vector(value, n, name, finite=False)
+            out.append(a if a.flags.writeable else a.copy())
+        return tuple(out)
+
+    def _call(self, kernel, args: tuple):
+        """``kernel(*args)``, a checked law (:func:`checked_signature`; q, x_d, ẋ_d, ẍ_d at args[4:8]): if
+        numba refuses their types, they are converted (or refused with a typed error) and the call made
+        again."""
+        try:
+            return kernel(*args)
+        except (TypeError, ValueError):  # not float64 C-contiguous arrays: a list, a 2-D array, ... (numba's
+            # dispatcher raises TypeError for no matching signature, ValueError for what it cannot type)
+            return kernel(*args[:4], *self._converted(*args[4:8]), *args[8:])
+
+    def _check_status(self, status: int, q, xd, vd, ad, tau) -> None:
+        """Raise the typed error of a checked law's status (nothing for OK), from what it left in
+        ``_failure``."""
+        if status != legs.OK:
+            f = self._failure
+            self._fail(status, int(f[0]), int(f[1]), (float(f[2]), float(f[3]), float(f[4])), q, xd, vd, ad, tau)
 
     def _fail(self, status: int, leg: int, side: int, x, q, xd, vd, ad, tau=None):
         """The typed error of a failed checked kernel: a non-finite argument, an overflow, or :meth:`_raise`'s."""
         if status == legs.NONFINITE:
-            if leg >= 0:
-                check_finite((q, xd, vd, ad)[leg], ARGUMENTS[leg])
+            if leg >= 0:  # the argument of the wrong length, or not finite
+                vector((q, xd, vd, ad)[leg], 4 if leg == 0 else 3, ARGUMENTS[leg])
             finite_result(tau, "the torque Γ", q_measured=q, reference_velocity=vd, reference_acceleration=ad,
                           **self.gains())
         self._raise(status, leg, side, x, TrajectorySample(xd, vd, ad))
@@ -362,9 +390,43 @@ class Controller(ABC):
 
 
 # ---------------------------------------------------------------- kernels
+#: A checked law's failure record: leg (or argument index), side (MEASURED, REFERENCE), x_m (3)
+FAILURE_SIZE = 5
+
+
+@njit(cache=True, inline="always")
+def failed(failure, status, leg, side, x0, x1, x2):
+    """Record where a checked law failed in ``failure`` (FAILURE_SIZE) and return its ``status``: the
+    checked laws return a status only, and write Γ into an array the caller owns (a compiled function's
+    returned tuple or new array costs more to box than the law takes to run)."""
+    failure[0], failure[1], failure[2], failure[3], failure[4] = leg, side, x0, x1, x2
+    return status
+
+
+@njit(cache=True, inline="always")
+def checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure):
+    """The end of a checked law (see r4pin.control.dual_space.checked_law): Γ into ``out``, a non-finite
+    Γ refused (status NONFINITE, leg OUTPUT) with the state restored to ``saved``, the status returned and
+    where it failed recorded."""
+    out[:] = tau
+    if status == legs.OK and not all_finite(tau):
+        st[:] = saved
+        status, i = legs.NONFINITE, OUTPUT
+    return failed(failure, status, i, side, x0, x1, x2)
+
+
 @njit(cache=True)
-def nonfinite_input(q, xd, vd, ad):
-    """The index (in :data:`ARGUMENTS`) of the first of compute()'s arrays holding NaN or ±inf, or −1."""
+def bad_input(q, xd, vd, ad):
+    """The index (in :data:`ARGUMENTS`) of the first of compute()'s arrays of the wrong length (4 for q,
+    3 for the others) or holding NaN or ±inf, or −1."""
+    if len(q) != 4:
+        return 0
+    if len(xd) != 3:
+        return 1
+    if len(vd) != 3:
+        return 2
+    if len(ad) != 3:
+        return 3
     for i in range(4):
         if not math.isfinite(q[i]):
             return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba import types as nbt
 
 from .. import _sym3, legs, simplified, tree_dynamics
 from .._validate import describe, finite_result, real, vector
@@ -21,12 +22,16 @@ from .base import (
     FK_TOLERANCE,
     MEASURED,
     OUTPUT,
+    TABLE,
+    VECTOR,
     Controller,
-    all_finite,
+    bad_input,
     check_gain,
+    checked_end,
+    checked_signature,
     distribute,
     estimate,
-    nonfinite_input,
+    failed,
     pid,
 )
 
@@ -140,42 +145,42 @@ class ComputedTorque(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         table, gains = self._legs.table, self.law_array()
-        mk = self._model_kernel
+        mk, tau, failure = self._model_kernel, np.empty(4), self._failure
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
-            status, leg, side, x0, x1, x2, tau = checked_law_tree(table, gains, self.state, t, q, xd, vd, ad,
-                                                                  mk.table, mk.parameters, mk.index, mk.friction)
+            status = self._call(checked_law_tree, (table, gains, self.state, t, q, xd, vd, ad, mk.table,
+                                                   mk.parameters, mk.index, mk.friction, tau, failure))
         elif self._simplified:
             m = self.model
-            status, leg, side, x0, x1, x2, tau = checked_law_simplified(table, gains, self.state, t, q, xd, vd, ad,
-                                                                        m._legs.table, m.mtot, m.itot)
+            status = self._call(checked_law_simplified, (table, gains, self.state, t, q, xd, vd, ad, m._legs.table,
+                                                         m.mtot, m.itot, tau, failure))
         else:
-            status, leg, side, x0, x1, x2, tau = self._generic(t, q, xd, vd, ad, gains)
-        if status != legs.OK:
-            self._fail(status, leg, side, (x0, x1, x2), q, xd, vd, ad, tau)
+            status = self._generic(t, *self._converted(q, xd, vd, ad), gains, tau)
+        self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
-    def _generic(self, t, q, xd, vd, ad, gains):
-        """One sample on a model without compiled terms (its task_space_terms in Python)."""
-        bad = nonfinite_input(q, xd, vd, ad)
+    def _generic(self, t, q, xd, vd, ad, gains, tau):
+        """One sample on a model without compiled terms (its task_space_terms in Python), as the checked
+        laws run it: the status, Γ in ``tau``, where it failed in ``_failure``."""
+        failure = self._failure
+        bad = bad_input(q, xd, vd, ad)
         if bad >= 0:
-            return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+            return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
         saved = self.state.copy()
         work = self._work
         status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(self._legs.table, gains, self.state, q, xd, ad,
                                                                      work)
         if status != legs.OK:
-            return status, leg, MEASURED, x0, x1, x2, np.zeros(4)
+            return failed(failure, status, leg, MEASURED, x0, x1, x2)
         try:
             f0, f1, f2 = (float(f) for f in self._force((x0, x1, x2), v, acc))
         except BaseException:
             self.state[:] = saved
             raise
-        tau = np.empty(4)
         distribute(work, ninv, f0, f1, f2, gains[4], np.array(gains), _DISTRIBUTION, t, self.state, tau)
         if not np.isfinite(tau).all():
             self.state[:] = saved
-            return legs.NONFINITE, OUTPUT, MEASURED, x0, x1, x2, tau
-        return legs.OK, -1, MEASURED, x0, x1, x2, tau
+            return failed(failure, legs.NONFINITE, OUTPUT, MEASURED, x0, x1, x2)
+        return legs.OK
 
 
 #: where the distribution block starts in ComputedTorque.law_gains
@@ -248,29 +253,23 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction):
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
-@njit(cache=True)
-def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot):
+@njit(checked_signature(TABLE, nbt.float64, nbt.float64), cache=True)
+def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, out, failure):
     """:func:`law_simplified` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
-    bad = nonfinite_input(q, xd, vd, ad)
+    bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     saved = st.copy()
     status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot)
-    if status == legs.OK and not all_finite(tau):
-        st[:] = saved
-        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
-    return status, i, side, x0, x1, x2, tau
+    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
 
 
-@njit(cache=True)
-def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction):
+@njit(checked_signature(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR), cache=True)
+def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, out, failure):
     """:func:`law_tree` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
-    bad = nonfinite_input(q, xd, vd, ad)
+    bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     saved = st.copy()
     status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction)
-    if status == legs.OK and not all_finite(tau):
-        st[:] = saved
-        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
-    return status, i, side, x0, x1, x2, tau
+    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

@@ -16,14 +16,15 @@ from .base import (
     FK_ITERATIONS,
     FK_TOLERANCE,
     MEASURED,
-    OUTPUT,
     REFERENCE,
     Controller,
-    all_finite,
+    bad_input,
     check_gain,
+    checked_end,
+    checked_signature,
     estimate,
+    failed,
     min_norm,
-    nonfinite_input,
     pid,
     split,
 )
@@ -106,10 +107,10 @@ class DualSpace(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        status, leg, side, x0, x1, x2, tau = checked_law(self._legs.table, self.law_array(), self.state, t, q, xd, vd,
-                                                         ad)
-        if status != legs.OK:
-            self._fail(status, leg, side, (x0, x1, x2), q, xd, vd, ad, tau)
+        tau = np.empty(4)
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, tau,
+                                          self._failure))
+        self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
 
@@ -177,17 +178,15 @@ def law(table, gains, st, t, q, xd, vd, ad):
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
-@njit(cache=True)
-def checked_law(table, gains, st, t, q, xd, vd, ad):
-    """:func:`law` as compute() runs it: a non-finite argument gives status NONFINITE and its index in
-    base.ARGUMENTS as ``leg`` (state untouched); a non-finite Γ gives NONFINITE, leg base.OUTPUT, and the
-    state as it was before the sample."""
-    bad = nonfinite_input(q, xd, vd, ad)
+@njit(checked_signature(), cache=True)
+def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
+    """:func:`law` as compute() runs it: the status, Γ in ``out`` (4,), where it failed in ``failure``
+    (base.failed). A non-finite argument gives status NONFINITE and its index in base.ARGUMENTS as the leg
+    (state untouched); a non-finite Γ gives NONFINITE, leg base.OUTPUT, Γ in ``out`` and the state as it
+    was before the sample."""
+    bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0, np.zeros(4)
+        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     saved = st.copy()
     status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad)
-    if status == legs.OK and not all_finite(tau):
-        st[:] = saved
-        return legs.NONFINITE, OUTPUT, side, x0, x1, x2, tau
-    return status, i, side, x0, x1, x2, tau
+    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

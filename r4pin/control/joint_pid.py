@@ -12,7 +12,7 @@ from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import JOINT_PID, OUTPUT, REFERENCE, Controller, all_finite, check_gain, nonfinite_input
+from .base import JOINT_PID, REFERENCE, Controller, bad_input, check_gain, checked_end, checked_signature, failed
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -88,9 +88,10 @@ class JointPID(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        status, leg, tau = checked_law(self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad)
-        if status != legs.OK:
-            self._fail(status, leg, REFERENCE, None, q, xd, vd, ad, tau)
+        tau = np.empty(4)
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, tau,
+                                          self._failure))
+        self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
 
@@ -121,18 +122,16 @@ def law(table, gains, st, t, q, xd, vd, ad):
     return legs.OK, -1, tau
 
 
-@njit(cache=True)
-def checked_law(table, gains, st, t, q, xd, vd, ad):
-    """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law): (status, leg, Γ)."""
-    bad = nonfinite_input(q, xd, vd, ad)
+@njit(checked_signature(), cache=True)
+def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
+    """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law); a leg fails at the
+    reference (x_d), the only configuration this law evaluates."""
+    bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return legs.NONFINITE, bad, np.zeros(4)
+        return failed(failure, legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
     saved = st.copy()
     status, i, tau = law(table, gains, st, t, q, xd, vd, ad)
-    if status == legs.OK and not all_finite(tau):
-        st[:] = saved
-        return legs.NONFINITE, OUTPUT, tau
-    return status, i, tau
+    return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, saved, out, failure)
 
 
 def _per_motor(value, name: str) -> tuple[float, ...]:
