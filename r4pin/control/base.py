@@ -58,6 +58,29 @@ DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
 VECTOR, TABLE = nbt.float64[::1], nbt.Array(nbt.float64, 2, "C", readonly=True)
 
 
+def checked_kernel(*model):
+    """Decorator of a checked law: compiled (or loaded from numba's cache) for :func:`checked_signature`
+    ``(*model)`` at its first call, not at import (a signature given to ``njit`` compiles at once, and
+    the tree's law takes a third of a second to load: most programs never call compute() from Python).
+    The first call replaces the module's name by the compiled dispatcher, so later calls go straight to
+    it."""
+    import sys
+
+    def wrap(py_func):
+        compiled = []
+
+        def first_call(*args):
+            if not compiled:  # (a caller holding this function, not the module's name, comes here again)
+                compiled.append(njit(checked_signature(*model), cache=True)(py_func))
+                setattr(sys.modules[py_func.__module__], py_func.__name__, compiled[0])
+            return compiled[0](*args)
+
+        first_call.__doc__, first_call.__name__, first_call.py_func = py_func.__doc__, py_func.__name__, py_func
+        return first_call
+
+    return wrap
+
+
 def checked_signature(*model) -> nbt.Type:
     """The numba signature of a checked law (what :meth:`Controller.compute` calls): status (int) of
     table, gains, state, t, q, x_d, ẋ_d, ẍ_d, then ``model``'s argument types, then Γ out and the failure

@@ -28,7 +28,7 @@ from .base import (
     bad_input,
     check_gain,
     checked_end,
-    checked_signature,
+    checked_kernel,
     distribute,
     estimate,
     failed,
@@ -253,7 +253,7 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction):
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
-@njit(checked_signature(TABLE, nbt.float64, nbt.float64), cache=True)
+@checked_kernel(TABLE, nbt.float64, nbt.float64)
 def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, out, failure):
     """:func:`law_simplified` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)
@@ -264,7 +264,7 @@ def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
 
 
-@njit(checked_signature(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR), cache=True)
+@checked_kernel(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR)
 def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, out, failure):
     """:func:`law_tree` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)

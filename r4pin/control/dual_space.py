@@ -21,7 +21,7 @@ from .base import (
     bad_input,
     check_gain,
     checked_end,
-    checked_signature,
+    checked_kernel,
     estimate,
     failed,
     min_norm,
@@ -178,7 +178,7 @@ def law(table, gains, st, t, q, xd, vd, ad):
     return legs.OK, -1, MEASURED, x0, x1, x2, tau
 
 
-@njit(checked_signature(), cache=True)
+@checked_kernel()
 def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
     """:func:`law` as compute() runs it: the status, Γ in ``out`` (4,), where it failed in ``failure``
     (base.failed). A non-finite argument gives status NONFINITE and its index in base.ARGUMENTS as the leg

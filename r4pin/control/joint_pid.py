@@ -12,7 +12,7 @@ from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import JOINT_PID, REFERENCE, Controller, bad_input, check_gain, checked_end, checked_signature, failed
+from .base import JOINT_PID, REFERENCE, Controller, bad_input, check_gain, checked_end, checked_kernel, failed
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -122,7 +122,7 @@ def law(table, gains, st, t, q, xd, vd, ad):
     return legs.OK, -1, tau
 
 
-@njit(checked_signature(), cache=True)
+@checked_kernel()
 def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
     """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law); a leg fails at the
     reference (x_d), the only configuration this law evaluates."""
