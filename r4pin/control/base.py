@@ -22,6 +22,7 @@ the built-in controllers (see examples/custom_controller.py).
 from __future__ import annotations
 
 import math
+import sys
 from abc import ABC, abstractmethod
 from typing import NamedTuple
 
@@ -64,7 +65,6 @@ def checked_kernel(*model):
     the tree's law takes a third of a second to load: most programs never call compute() from Python).
     The first call replaces the module's name by the compiled dispatcher, so later calls go straight to
     it."""
-    import sys
 
     def wrap(py_func):
         compiled = []
@@ -145,6 +145,8 @@ def check_gain(value, name: str) -> float:
 
 #: the arguments of compute() in the order the checked kernels name them (the ``leg`` of a NONFINITE status)
 ARGUMENTS = ("q_measured", "reference.position", "reference.velocity", "reference.acceleration")
+#: and their lengths
+ARGUMENT_LENGTHS = (N_LEGS, 3, 3, 3)
 
 #: the ``leg`` of a NONFINITE status when the inputs were finite but the torque is not (it overflowed)
 OUTPUT = -1
@@ -370,7 +372,7 @@ class Controller(ABC):
         """compute()'s four arrays as (4,) and (3,) C-contiguous float64 arrays (a read-only one copied: numba
         types it apart), or the typed error."""
         out = []
-        for value, n, name in zip((q, xd, vd, ad), (4, 3, 3, 3), ARGUMENTS, strict=True):
+        for value, n, name in zip((q, xd, vd, ad), ARGUMENT_LENGTHS, ARGUMENTS, strict=True):
             a = vector(value, n, name, finite=False)
             out.append(a if a.flags.writeable else a.copy())
         return tuple(out)
@@ -396,7 +398,7 @@ class Controller(ABC):
         """The typed error of a failed checked kernel: a non-finite argument, an overflow, or :meth:`_raise`'s."""
         if status == legs.NONFINITE:
             if leg >= 0:  # the argument of the wrong length, or not finite
-                vector((q, xd, vd, ad)[leg], 4 if leg == 0 else 3, ARGUMENTS[leg])
+                vector((q, xd, vd, ad)[leg], ARGUMENT_LENGTHS[leg], ARGUMENTS[leg])
             finite_result(tau, "the torque Γ", q_measured=q, reference_velocity=vd, reference_acceleration=ad,
                           **self.gains())
         self._raise(status, leg, side, x, TrajectorySample(xd, vd, ad))
