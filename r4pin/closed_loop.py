@@ -477,11 +477,12 @@ def _generated_stepper(kernel: PlantKernel, h: float, substeps: int, robot):
     """A Stepper on the generated terms: one compiled call a step (r4pin.tree_dynamics.rk4_steps)."""
     table, p, index, friction = kernel.table, kernel.parameters, kernel.index, kernel.friction
     work, rk = np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(integrators.work_size(6))
+    tw = tree_dynamics.new_work(index.shape[0])
     step = tree_dynamics.rk4_steps
 
     def advance(x, v, tau):
         status, leg, x1, v1 = step(table, p, index, friction, x[0], x[1], x[2], v[0], v[1], v[2], tau[0], tau[1],
-                                   tau[2], tau[3], h, substeps, work, rk)
+                                   tau[2], tau[3], h, substeps, work, rk, tw)
         if status != legs.OK:
             _raise_at(robot, status, rk[24:27], leg)
         return x1, v1
@@ -492,13 +493,11 @@ def _generated_stepper(kernel: PlantKernel, h: float, substeps: int, robot):
 def _generated_terms(kernel: PlantKernel, robot):
     """(x, v) ↦ (M as 6 numbers, c + g (3)) on the generated terms."""
     table, p, index = kernel.table, kernel.parameters, kernel.index
-    n = index.shape[0]
-    work, q, v, s, a0, out = (np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(n), np.empty(n), np.empty((n, 3)),
-                              np.empty(n), np.empty(tree_dynamics.TERMS_SIZE))
+    work, tw = np.empty((N_LEGS, legs.OUT_COLUMNS)), tree_dynamics.new_work(index.shape[0])
+    out = tw[5]
 
     def terms_at(x, xdot):
-        status, leg = tree_dynamics.terms(table, p, index, x[0], x[1], x[2], xdot[0], xdot[1], xdot[2], work, q, v,
-                                          s, a0, out)
+        status, leg = tree_dynamics.terms(table, p, index, x[0], x[1], x[2], xdot[0], xdot[1], xdot[2], work, tw)
         if status != legs.OK:
             _raise_at(robot, status, x, leg)
         m = out.tolist()

@@ -27,9 +27,15 @@ level by level:
   R = Rz(α_i)·Ry(q_i): direction l = Ry(q)ᵀ·Rz(α)ᵀ·d/Li = (−cos θ2·sin θ1,
   sin θ2, −cos θ2·cos θ1), swing θ1 = atan2(−l_x, −l_z), tilt θ2 = asin(l_y),
   and their rates (l̇ = Rᵀ·ḋ/Li − ω × l, ω = (0, q̇, 0)).
+  The cosine and sine of q, θ1 and θ2 are written too, from the same
+  quantities without a trigonometric call: (cos q, sin q) from the triangle,
+  cos θ1 = −l_z/ρ, sin θ1 = −l_x/ρ, cos θ2 = ρ, sin θ2 = l_y, ρ = √(l_x² + l_z²).
 - ``TREE_ACCEL``: the rows of θ̇ = (∂θ/∂x)·ẋ (the velocity basis S of the
   closed-loop tree) and θ̈ at ẍ = 0 (its a₀ = Ṡ·ẋ), from
   l̈ = Rᵀ·d̈/Li − 2ω × l̇ − ω × (ω × l) − ω̇ × l with d̈ = (B − A)·q̇² − s·(J̇m·ẋ).
+- ``TREE_TRIG``: TREE_ACCEL's quantities with the three angles as their cosines
+  and sines only (Q, SWING, TILT not written: no atan2, no asin), what the
+  closed-loop dynamics need at every RK4 stage.
 
 The robot's constants live in one table (:func:`leg_table`, built once per
 :class:`R4Params`); everything public in :mod:`r4pin.kinematics`, the
@@ -70,6 +76,7 @@ __all__ = [
     "VELOCITY",
     "TREE",
     "TREE_ACCEL",
+    "TREE_TRIG",
     "RATES",
 ]
 
@@ -94,6 +101,8 @@ OK, UNREACHABLE, SERIAL, PARALLEL, MIRRORED, NONFINITE = 0, 1, 2, 3, 4, 5
 IK, JACOBIAN, VELOCITY, TREE, TREE_ACCEL = 0, 1, 2, 3, 4
 #: VELOCITY's quantities without the joint angle q (Q not written): what the simplified dynamics need
 RATES = 5
+#: TREE_ACCEL's quantities without the angles q, θ1, θ2 (Q, SWING, TILT not written; their cosines and sines are)
+TREE_TRIG = 6
 
 # ---------------------------------------------------------------- the constant table, one row a leg
 # u, t (their x, y: both lie in the base plane), o = rtp·u − A (so p = x + o), li, Li, li², Li², 2·li,
@@ -104,11 +113,13 @@ TABLE_COLUMNS = 16
 # ---------------------------------------------------------------- what leg() writes, one row a leg
 # q, the row of Jm, q̇, J̇m·ẋ, swing and tilt angles, their rates, their accelerations at ẍ = 0,
 # and their rows of the velocity basis (∂θ/∂x); then two diagnostics, written before the checks that use
-# them: the forearm's z component d·ẑ [m] (MIRRORED when ≥ 0) and |d·s|/(li·Li) (SERIAL when small)
+# them: the forearm's z component d·ẑ [m] (MIRRORED when ≥ 0) and |d·s|/(li·Li) (SERIAL when small);
+# then (cos, sin) of q, of the swing and of the tilt (level TREE on)
 Q, JX, JY, JZ, QD, JD, SWING, TILT, SWING_D, TILT_D, SWING_A0, TILT_A0 = range(12)
 SWING_S, TILT_S = 12, 15  # three numbers each
 HEIGHT, TRANSMISSION = 18, 19
-OUT_COLUMNS = 20
+Q_CS, SWING_CS, TILT_CS = 20, 22, 24  # two numbers each: cosine, sine
+OUT_COLUMNS = 26
 
 
 @dataclass(frozen=True)
@@ -180,7 +191,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
 
     Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL); ``out`` holds the
     quantities of every level reached. ẋ is read from level VELOCITY on. Level RATES: VELOCITY's
-    quantities except q (column Q is left as it was).
+    quantities except q (column Q is left as it was); level TREE_TRIG: TREE_ACCEL's except the angles.
     """
     ux, uy, tx, ty = table[i, UX], table[i, UY], table[i, TX], table[i, TY]
     li, Li = table[i, ARM], table[i, FOREARM]
@@ -202,10 +213,12 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     out[i, HEIGHT] = dz
     if not dz < 0.0:
         return MIRRORED
-    rates = level == RATES
-    if rates:
+    angles = level != RATES and level != TREE_TRIG
+    if level == RATES:
         level = VELOCITY
-    else:
+    elif level == TREE_TRIG:
+        level = TREE_ACCEL
+    if angles:
         out[i, Q] = math.atan2(sq, cq)
     if level == IK:
         return OK
@@ -228,11 +241,16 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
         return OK
     du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
     lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz  # forearm direction in the arm frame
-    tilt = math.asin(ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0))
+    sin_tilt = ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0)
     den = lx * lx + lz * lz
     cos_tilt = math.sqrt(den)  # |l| = 1: cos θ2 = √(lx² + lz²)
     swing_d, tilt_d, lxd, lzd = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez)
-    out[i, SWING], out[i, TILT], out[i, SWING_D], out[i, TILT_D] = math.atan2(-lx, -lz), tilt, swing_d, tilt_d
+    if angles:
+        out[i, SWING], out[i, TILT] = math.atan2(-lx, -lz), math.asin(sin_tilt)
+    out[i, SWING_D], out[i, TILT_D] = swing_d, tilt_d
+    out[i, Q_CS], out[i, Q_CS + 1] = cq, sq
+    out[i, SWING_CS], out[i, SWING_CS + 1] = -lz / cos_tilt, -lx / cos_tilt
+    out[i, TILT_CS], out[i, TILT_CS + 1] = cos_tilt, sin_tilt
     if level == TREE:
         return OK
     # rows of ∂θ/∂x: the rates for ẋ = e_x, e_y, e_z (q̇ = Jm row, ḋ = e − s·q̇)

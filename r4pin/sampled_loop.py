@@ -100,8 +100,9 @@ def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
 
 
 @njit(cache=True)
-def control(ck, t, q, xd, vd, ad):
-    """One sample of a built-in law at t [s]: (status, leg, side, x_m (3 numbers), Γ (4,))."""
+def control(ck, t, q, xd, vd, ad, tw):
+    """One sample of a built-in law at t [s] (``tw``: r4pin.tree_dynamics.new_work for ComputedTorque on the
+    closed-loop model): (status, leg, side, x_m (3 numbers), Γ (4,))."""
     if ck.kind == DUAL_SPACE:
         return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad)
     if ck.kind == JOINT_PID:
@@ -111,12 +112,13 @@ def control(ck, t, q, xd, vd, ad):
     if ck.kind == CT_SIMPLIFIED:
         return computed_torque.law_simplified(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.mtot, m.itot)
     return computed_torque.law_tree(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.parameters, m.index,
-                                    m.friction)
+                                    m.friction, tw)
 
 
 @njit(cache=True)
-def plant_step(pk, carry, h, substeps, work, rk):
-    """``substeps`` RK4 steps of h [s] of the plant under carry[APPLIED]; updates carry[X], carry[V].
+def plant_step(pk, carry, h, substeps, work, rk, tw):
+    """``substeps`` RK4 steps of h [s] of the plant under carry[APPLIED] (``tw``: r4pin.tree_dynamics.new_work
+    for the closed-loop plant); updates carry[X], carry[V].
     Returns (status, leg); on failure rk[24:27] holds the position where the evaluation failed."""
     a = APPLIED
     if pk.kind == SIMPLIFIED:
@@ -126,7 +128,8 @@ def plant_step(pk, carry, h, substeps, work, rk):
     else:
         status, i, x, v = tree_dynamics.rk4_steps(pk.table, pk.parameters, pk.index, pk.friction, carry[0],
                                                   carry[1], carry[2], carry[3], carry[4], carry[5], carry[a],
-                                                  carry[a + 1], carry[a + 2], carry[a + 3], h, substeps, work, rk)
+                                                  carry[a + 1], carry[a + 2], carry[a + 3], h, substeps, work, rk,
+                                                  tw)
     if status != legs.OK:
         return status, i
     carry[0], carry[1], carry[2] = x
@@ -149,13 +152,14 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
     """
     work = np.empty((4, legs.OUT_COLUMNS))
     rk = np.empty(30)
+    tw = tree_dynamics.new_work(max(pk.index.shape[0], ck.model.index.shape[0]))
     for k in range(start, stop):
         r = k - base
         status, i = read_encoders(pk.table, carry[0], carry[1], carry[2], noise, step, out_q, r, work)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r])
+        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r], tw)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k
@@ -166,7 +170,7 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
             return k
         if k == last:
             return k + 1
-        status, i = plant_step(pk, carry, h, substeps, work, rk)
+        status, i = plant_step(pk, carry, h, substeps, work, rk, tw)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = STEP_FAILED, status, i, rk[24], rk[25], rk[26]
             return k + 1

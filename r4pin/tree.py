@@ -163,3 +163,33 @@ def basis(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out, s
             if v_index[12 + c, k] >= 0:
                 s_out[v_index[12 + c, k], c] = 1.0
     return legs.OK, -1
+
+
+@njit(cache=True, inline="always")
+def trig_basis(table, x0, x1, x2, v0, v1, v2, index, work, q_out, cs_out, v_out, s_out, a0_out):
+    """:func:`basis` with the angles as their cosines and sines (legs level TREE_TRIG, no trigonometric call),
+    for a model whose joints are the 15 coordinates one to one (``index`` (15, 1): position in q and v of each):
+    q_out receives the plate's coordinates, cs_out (15, 2) each revolute joint's (cos, sin), v_out, s_out, a0_out
+    every row; (status, failing leg)."""
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.TREE_TRIG, work)
+    if status != legs.OK:
+        return status, i
+    for i in range(4):
+        m, sw, tl = index[i, 0], index[4 + 2 * i, 0], index[5 + 2 * i, 0]
+        cs_out[m, 0], cs_out[m, 1] = work[i, legs.Q_CS], work[i, legs.Q_CS + 1]
+        cs_out[sw, 0], cs_out[sw, 1] = work[i, legs.SWING_CS], work[i, legs.SWING_CS + 1]
+        cs_out[tl, 0], cs_out[tl, 1] = work[i, legs.TILT_CS], work[i, legs.TILT_CS + 1]
+        v_out[m], v_out[sw], v_out[tl] = work[i, legs.QD], work[i, legs.SWING_D], work[i, legs.TILT_D]
+        a0_out[m], a0_out[sw], a0_out[tl] = work[i, legs.JD], work[i, legs.SWING_A0], work[i, legs.TILT_A0]
+        for c in range(3):
+            s_out[m, c] = work[i, legs.JX + c]
+            s_out[sw, c] = work[i, legs.SWING_S + c]
+            s_out[tl, c] = work[i, legs.TILT_S + c]
+    for c in range(3):
+        r = index[12 + c, 0]
+        q_out[r] = x0 if c == 0 else (x1 if c == 1 else x2)
+        v_out[r] = v0 if c == 0 else (v1 if c == 1 else v2)
+        a0_out[r] = 0.0
+        for k in range(3):
+            s_out[r, k] = 1.0 if k == c else 0.0
+    return legs.OK, -1

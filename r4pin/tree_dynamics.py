@@ -23,29 +23,39 @@ from . import _sym3, integrators, legs, tree
 from ._generated.r4_tree_terms import reduced_terms
 from .legs import INVERSE_LIMIT
 
-__all__ = ["terms", "acceleration", "rk4_steps", "TERMS_SIZE"]
+__all__ = ["terms", "acceleration", "rk4_steps", "new_work", "TERMS_SIZE"]
 
 #: out of :func:`terms`: M (6 numbers of the symmetric 3×3), then h (3)
 TERMS_SIZE = 9
 
 
+@njit(cache=True)
+def new_work(n):
+    """The work of :func:`terms` for a tree of n joints, allocated once by a caller that evaluates many states:
+    (q (n,), cs (n, 2), v (n,), S (n, 3), a₀ (n,), out (TERMS_SIZE,)), the generated terms' inputs and output."""
+    return np.empty(n), np.empty((n, 2)), np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(TERMS_SIZE)
+
+
 @njit(cache=True, inline="always")
-def terms(table, p, index, x0, x1, x2, v0, v1, v2, work, q, v, s, a0, out):
-    """M (out[0:6]) and h = c + g (out[6:9]) at the plate state (x, ẋ); the tree's q, v, S, a₀ into
-    q, v, s, a0 (Pinocchio's order through ``index``); Jm rows into ``work``. Returns (status, leg)."""
-    status, i = tree.basis(table, x0, x1, x2, v0, v1, v2, index, index, work, q, v, s, a0)
+def terms(table, p, index, x0, x1, x2, v0, v1, v2, work, tw):
+    """M (out[0:6]) and h = c + g (out[6:9]) at the plate state (x, ẋ), out = tw[5]; the tree's inputs into the
+    other arrays of ``tw`` (:func:`new_work`; Pinocchio's order through ``index``), Jm rows into ``work``.
+    Returns (status, leg)."""
+    q, cs, v, s, a0, out = tw
+    status, i = tree.trig_basis(table, x0, x1, x2, v0, v1, v2, index, work, q, cs, v, s, a0)
     if status != legs.OK:
         return status, i
-    reduced_terms(p, q, v, s, a0, out)
+    reduced_terms(p, q, cs, v, s, a0, out)
     return legs.OK, -1
 
 
 @njit(cache=True, inline="always")
-def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, q, v, s, a0, out):
+def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, tw):
     """(status, leg, ẍ0, ẍ1, ẍ2): ẍ = M⁻¹·(Jmᵀ·(τ − τ_f(q̇)) − h)."""
-    status, i = terms(table, p, index, x0, x1, x2, v0, v1, v2, work, q, v, s, a0, out)
+    status, i = terms(table, p, index, x0, x1, x2, v0, v1, v2, work, tw)
     if status != legs.OK:
         return status, i, 0.0, 0.0, 0.0
+    v, out = tw[2], tw[5]
     f0, f1, f2 = -out[6], -out[7], -out[8]
     w = friction[8]
     for j in range(4):
@@ -66,18 +76,16 @@ def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, 
 
 
 @njit(cache=True)
-def rk4_steps(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk):
-    """``steps`` RK4 steps of h [s] under a held τ (r4pin.integrators, ``rk`` its work of 30):
-    (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""
-    n = index.shape[0]
-    q, v, s, a0, out = np.empty(n), np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(TERMS_SIZE)
+def rk4_steps(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk, tw):
+    """``steps`` RK4 steps of h [s] under a held τ (r4pin.integrators, ``rk`` its work of 30; ``tw`` from
+    :func:`new_work`): (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""
     rk[0], rk[1], rk[2], rk[3], rk[4], rk[5] = x0, x1, x2, v0, v1, v2
     k = np.empty(6)
     for _ in range(steps):
         for stage in range(4):
             integrators.stage_state(rk, 6, stage, h)
             status, i, a_0, a_1, a_2 = acceleration(table, p, index, friction, rk[24], rk[25], rk[26], rk[27], rk[28],
-                                                    rk[29], t0, t1, t2, t3, work, q, v, s, a0, out)
+                                                    rk[29], t0, t1, t2, t3, work, tw)
             if status != legs.OK:
                 return status, i, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
             k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a_0, a_1, a_2

@@ -13,11 +13,16 @@ number it uses comes from the parameter vector :func:`model_parameters` reads of
 parsed ``pin.Model`` at run time. :func:`r4_topology_mismatch` says whether a model
 has the topology the code was generated for.
 
-Call it from numba or Python with float64 arrays::
+A joint angle enters Pinocchio's revolute joints only through its cosine and sine,
+and the code takes those as an input, cs (nq, 2) = (cos q_j, sin q_j): r4pin's
+closed-form legs give them without computing an angle (rows CS_ROWS are read; the
+plate's prismatic coordinates do not enter the terms, so no row of q is read:
+Q_ROWS is empty). Call it from numba or Python with float64 arrays::
 
     p = model_parameters(model)                 # once per model
+    cs = np.stack([np.cos(q), np.sin(q)], axis=1)
     out = np.empty(9)
-    reduced_terms(p, q, v, s, a0, out)          # out = [M00, M01, M02, M11, M12, M22, h0, h1, h2]
+    reduced_terms(p, q, cs, v, s, a0, out)      # out = [M00, M01, M02, M11, M12, M22, h0, h1, h2]
 """
 
 from __future__ import annotations
@@ -27,17 +32,19 @@ import pinocchio as pin
 
 from ._generated.r4_tree_terms import (
     ARMATURE,
+    CS_ROWS,
     GRAVITY,
     JOINTS,
     N_PARAMETERS,
     NQ,
     NV,
     PARAMETERS_PER_JOINT,
+    Q_ROWS,
     reduced_terms,
 )
 from .errors import InvalidInputError, ModelFileError
 
-__all__ = ["reduced_terms", "model_parameters", "r4_topology_mismatch", "N_PARAMETERS", "JOINTS"]
+__all__ = ["reduced_terms", "model_parameters", "r4_topology_mismatch", "N_PARAMETERS", "JOINTS", "Q_ROWS", "CS_ROWS"]
 
 
 def r4_topology_mismatch(model: pin.Model) -> str | None:

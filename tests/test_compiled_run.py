@@ -112,12 +112,11 @@ def test_generated_accelerations_are_constraint_dynamics(gravity, friction, rng)
     kernel = generated.kernel()
     from r4pin import legs, tree_dynamics
 
-    work, q, vt, s, a0, out = (np.empty((4, legs.OUT_COLUMNS)), np.empty(15), np.empty(15), np.empty((15, 3)),
-                               np.empty(15), np.empty(9))
+    work, tw = np.empty((4, legs.OUT_COLUMNS)), tree_dynamics.new_work(15)
     worst = 0.0
     for k in range(1000):
         status, _, *acc = tree_dynamics.acceleration(kernel.table, kernel.parameters, kernel.index, kernel.friction,
-                                                     *x[k], *v[k], *tau[k], work, q, vt, s, a0, out)
+                                                     *x[k], *v[k], *tau[k], work, tw)
         assert status == legs.OK
         ref = kkt.forward_dynamics(x[k], v[k], tau[k])
         worst = max(worst, np.linalg.norm(np.subtract(acc, ref)) / np.linalg.norm(ref))

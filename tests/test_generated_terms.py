@@ -38,11 +38,16 @@ UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 def generated(p, q, v, s, a0):
     """(M (3, 3), h (3,)) from the generated kernel for parameters p."""
     out = np.empty(9)
-    reduced_terms(p, q, v, np.ascontiguousarray(s), a0, out)
+    reduced_terms(p, q, trig(q), v, np.ascontiguousarray(s), a0, out)
     m = np.empty((3, 3))
     for k, (i, j) in enumerate(UPPER):
         m[i, j] = m[j, i] = out[k]
     return m, out[6:]
+
+
+def trig(q):
+    """The kernel's cs input: (cos q_j, sin q_j) of every joint (rows of the prismatic joints unread)."""
+    return np.ascontiguousarray(np.stack([np.cos(q), np.sin(q)], axis=1))
 
 
 def tree_mass(model, data, q):
@@ -172,13 +177,14 @@ def test_a_changed_model_changes_the_terms_as_pinocchio_does(change, rng):
 
 def test_the_python_source_is_the_compiled_function(rng):
     """The generated function run as plain Python (as under NUMBA_DISABLE_JIT) gives the compiled results
-    (same operations in the same order; libm's and LLVM's sin/cos may differ in the last bit)."""
+    (same operations in the same order, on the same inputs: no function call left in it)."""
     model = r4pin.ClosedLoopModel(R4Params()).model
     p = model_parameters(model)
     q, v, s, a0 = arbitrary_inputs(model, rng)
     compiled, python = np.empty(9), np.empty(9)
-    reduced_terms(p, q, v, s, a0, compiled)
-    reduced_terms.py_func(p, q, v, s, a0, python)
+    cs = trig(q)
+    reduced_terms(p, q, cs, v, s, a0, compiled)
+    reduced_terms.py_func(p, q, cs, v, s, a0, python)
     np.testing.assert_allclose(python, compiled, rtol=1e-13, atol=0)
 
 

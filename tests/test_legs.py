@@ -48,6 +48,18 @@ def test_every_level_matches_the_reference(p, rng):
     assert status == legs.OK
     np.testing.assert_array_equal(rates[..., legs.JX:legs.JD + 1], low[..., legs.JX:legs.JD + 1])
     assert np.all(rates[..., legs.Q] == -7.0)
+    # the angles' cosines and sines (from the triangle and the forearm direction, no trigonometric call) against
+    # numpy's cos and sin of the angles: both within a few ulps of the exact values
+    for angle, column in ((legs.Q, legs.Q_CS), (legs.SWING, legs.SWING_CS), (legs.TILT, legs.TILT_CS)):
+        np.testing.assert_allclose(out[..., column], np.cos(out[..., angle]), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(out[..., column + 1], np.sin(out[..., angle]), rtol=0, atol=1e-14)
+    # TREE_TRIG is TREE_ACCEL without the angles: every other column the same (same source lines), angles untouched
+    trig = np.full((len(x), 4, legs.OUT_COLUMNS), -7.0)
+    status, _, _ = legs.batch(robot.table, x, v, legs.TREE_TRIG, trig)
+    assert status == legs.OK
+    angles = [legs.Q, legs.SWING, legs.TILT]
+    np.testing.assert_array_equal(np.delete(trig, angles, axis=-1), np.delete(out, angles, axis=-1))
+    assert np.all(trig[..., angles] == -7.0)
 
 
 @ROBOTS

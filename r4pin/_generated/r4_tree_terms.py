@@ -14,8 +14,6 @@ them, an rnea that never couples them); each branch structure was traced once, o
 that branch alone, and its code runs here once per branch with that branch's inputs.
 """
 
-import math
-
 from numba import njit
 
 #: Pinocchio version whose algorithms were traced.
@@ -30,6 +28,10 @@ ARMATURE = 330
 GRAVITY = 345
 NQ = 15
 NV = 15
+#: Rows of q the code reads (the prismatic joints' positions), and rows of cs it reads (each revolute joint's
+#: (cos q, sin q): its angle enters only through them).
+Q_ROWS = ()
+CS_ROWS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11)
 #: The topology the code is valid for, joints 1 .. njoints-1 in Pinocchio's order:
 #: (name, joint type shortname, parent joint index, idx_q, idx_v).
 JOINTS = (
@@ -52,12 +54,14 @@ JOINTS = (
 
 
 @njit(cache=True, error_model="numpy")
-def reduced_terms(p, q, v, s, a0, out):
+def reduced_terms(p, q, cs, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 
     Args:
         p: (348,) model parameters (see PARAMETERS_PER_JOINT, ARMATURE, GRAVITY) [SI].
-        q, v: (15,), (15,) tree configuration [rad, m] and velocity, Pinocchio's order.
+        q: (15,) tree configuration [m] in Pinocchio's order; only rows Q_ROWS are read.
+        cs: (15, 2) (cos q_j, sin q_j) of the joints' angles; only rows CS_ROWS are read.
+        v: (15,) tree velocity, Pinocchio's order.
         s: (15, 3) velocity basis S (v = S·ẋ).
         a0: (15,) tree acceleration at ẍ = 0 (Ṡ·ẋ).
         out: (9,) written with [M00, M01, M02, M11, M12, M22, h0, h1, h2] [kg], [N].
@@ -334,18 +338,30 @@ def reduced_terms(p, q, v, s, a0, out):
     p345 = p[345]
     p346 = p[346]
     p347 = p[347]
-    q0 = q[0]
-    q1 = q[1]
-    q2 = q[2]
-    q3 = q[3]
-    q4 = q[4]
-    q5 = q[5]
-    q6 = q[6]
-    q7 = q[7]
-    q8 = q[8]
-    q9 = q[9]
-    q10 = q[10]
-    q11 = q[11]
+    cs0_0 = cs[0, 0]
+    cs0_1 = cs[0, 1]
+    cs1_0 = cs[1, 0]
+    cs1_1 = cs[1, 1]
+    cs2_0 = cs[2, 0]
+    cs2_1 = cs[2, 1]
+    cs3_0 = cs[3, 0]
+    cs3_1 = cs[3, 1]
+    cs4_0 = cs[4, 0]
+    cs4_1 = cs[4, 1]
+    cs5_0 = cs[5, 0]
+    cs5_1 = cs[5, 1]
+    cs6_0 = cs[6, 0]
+    cs6_1 = cs[6, 1]
+    cs7_0 = cs[7, 0]
+    cs7_1 = cs[7, 1]
+    cs8_0 = cs[8, 0]
+    cs8_1 = cs[8, 1]
+    cs9_0 = cs[9, 0]
+    cs9_1 = cs[9, 1]
+    cs10_0 = cs[10, 0]
+    cs10_1 = cs[10, 1]
+    cs11_0 = cs[11, 0]
+    cs11_1 = cs[11, 1]
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
@@ -419,8 +435,8 @@ def reduced_terms(p, q, v, s, a0, out):
     a0_13 = a0[13]
     a0_14 = a0[14]
     # the branch from leg0_motor
-    t0 = math.cos(q2)
-    t1 = math.sin(q2)
+    t0 = cs2_0
+    t1 = cs2_1
     t2 = t0 * p45 + t1 * p46
     t3 = t0 * p51 + t1 * p52
     t4 = p50 * t2 - p44 * t3
@@ -451,8 +467,8 @@ def reduced_terms(p, q, v, s, a0, out):
     t19 = p37 * t23 + t12 * t19
     t24 = t22 + t11 * (t15 * t15 + t19 * t19)
     t25 = t24 + p331
-    t26 = math.cos(q1)
-    t27 = math.sin(q1)
+    t26 = cs1_0
+    t27 = cs1_1
     t28 = t26 * p27 + t27 * p25
     t7 = t18 * t7 + t3 * t8 + p50 * p61
     t5 = t18 * t5 + t3 * p61 + p50 * t0
@@ -515,8 +531,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y3 = s1_1 * t38 + s0_1 * t37 + s2_1 * t23
     y4 = s1_1 * t25 + s0_1 * t45 + s2_1 * t34
     y5 = s1_2 * t25 + s0_2 * t45 + s2_2 * t34
-    t34 = math.cos(q0)
-    t45 = math.sin(q0)
+    t34 = cs0_0
+    t45 = cs0_1
     t25 = t34 * p5 + t45 * p3
     t23 = t34 * p2 + t45 * p0
     t37 = -p347
@@ -604,8 +620,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y7 = s0_1 * t38 + s1_1 * t1 + s2_1 * t37
     y8 = s0_2 * t38 + s1_2 * t1 + s2_2 * t37
     # the branch from leg1_motor
-    t0 = math.cos(q5)
-    t1 = math.sin(q5)
+    t0 = cs5_0
+    t1 = cs5_1
     t2 = t0 * p111 + t1 * p112
     t3 = t0 * p117 + t1 * p118
     t4 = p116 * t2 - p110 * t3
@@ -636,8 +652,8 @@ def reduced_terms(p, q, v, s, a0, out):
     t19 = p103 * t23 + t12 * t19
     t24 = t22 + t11 * (t15 * t15 + t19 * t19)
     t25 = t24 + p334
-    t26 = math.cos(q4)
-    t27 = math.sin(q4)
+    t26 = cs4_0
+    t27 = cs4_1
     t28 = t26 * p93 + t27 * p91
     t7 = t18 * t7 + t3 * t8 + p116 * p127
     t5 = t18 * t5 + t3 * p127 + p116 * t0
@@ -700,8 +716,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y3 += s4_1 * t38 + s3_1 * t37 + s5_1 * t23
     y4 += s4_1 * t25 + s3_1 * t45 + s5_1 * t34
     y5 += s4_2 * t25 + s3_2 * t45 + s5_2 * t34
-    t34 = math.cos(q3)
-    t45 = math.sin(q3)
+    t34 = cs3_0
+    t45 = cs3_1
     t25 = t34 * p71 + t45 * p69
     t23 = t34 * p68 + t45 * p66
     t37 = -p347
@@ -789,8 +805,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y7 += s3_1 * t38 + s4_1 * t1 + s5_1 * t37
     y8 += s3_2 * t38 + s4_2 * t1 + s5_2 * t37
     # the branch from leg2_motor
-    t0 = math.cos(q8)
-    t1 = math.sin(q8)
+    t0 = cs8_0
+    t1 = cs8_1
     t2 = t0 * p177 + t1 * p178
     t3 = t0 * p183 + t1 * p184
     t4 = p182 * t2 - p176 * t3
@@ -821,8 +837,8 @@ def reduced_terms(p, q, v, s, a0, out):
     t19 = p169 * t23 + t12 * t19
     t24 = t22 + t11 * (t15 * t15 + t19 * t19)
     t25 = t24 + p337
-    t26 = math.cos(q7)
-    t27 = math.sin(q7)
+    t26 = cs7_0
+    t27 = cs7_1
     t28 = t26 * p159 + t27 * p157
     t7 = t18 * t7 + t3 * t8 + p182 * p193
     t5 = t18 * t5 + t3 * p193 + p182 * t0
@@ -885,8 +901,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y3 += s7_1 * t38 + s6_1 * t37 + s8_1 * t23
     y4 += s7_1 * t25 + s6_1 * t45 + s8_1 * t34
     y5 += s7_2 * t25 + s6_2 * t45 + s8_2 * t34
-    t34 = math.cos(q6)
-    t45 = math.sin(q6)
+    t34 = cs6_0
+    t45 = cs6_1
     t25 = t34 * p137 + t45 * p135
     t23 = t34 * p134 + t45 * p132
     t37 = -p347
@@ -975,8 +991,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y7 += s6_1 * t38 + s7_1 * t1 + s8_1 * t37
     y8 += s6_2 * t38 + s7_2 * t1 + s8_2 * t37
     # the branch from leg3_motor
-    t0 = math.cos(q11)
-    t1 = math.sin(q11)
+    t0 = cs11_0
+    t1 = cs11_1
     t2 = t0 * p243 + t1 * p244
     t3 = t0 * p249 + t1 * p250
     t4 = p248 * t2 - p242 * t3
@@ -1007,8 +1023,8 @@ def reduced_terms(p, q, v, s, a0, out):
     t19 = p235 * t23 + t12 * t19
     t24 = t22 + t11 * (t15 * t15 + t19 * t19)
     t25 = t24 + p340
-    t26 = math.cos(q10)
-    t27 = math.sin(q10)
+    t26 = cs10_0
+    t27 = cs10_1
     t28 = t26 * p225 + t27 * p223
     t7 = t18 * t7 + t3 * t8 + p248 * p259
     t5 = t18 * t5 + t3 * p259 + p248 * t0
@@ -1071,8 +1087,8 @@ def reduced_terms(p, q, v, s, a0, out):
     y3 += s10_1 * t38 + s9_1 * t37 + s11_1 * t23
     y4 += s10_1 * t25 + s9_1 * t45 + s11_1 * t34
     y5 += s10_2 * t25 + s9_2 * t45 + s11_2 * t34
-    t34 = math.cos(q9)
-    t45 = math.sin(q9)
+    t34 = cs9_0
+    t45 = cs9_1
     t25 = t34 * p203 + t45 * p201
     t23 = t34 * p200 + t45 * p198
     t37 = -p347

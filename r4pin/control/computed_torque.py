@@ -230,19 +230,17 @@ def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot):
 
 
 @njit(cache=True)
-def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction):
+def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw):
     """One sample on the closed-loop model's generated terms (M, c + g at x_m, friction excluded as in
-    task_space_terms; r4pin.tree_dynamics): (status, leg, side, x_m (3), Γ (4,))."""
+    task_space_terms; r4pin.tree_dynamics, ``tw`` its work): (status, leg, side, x_m (3), Γ (4,))."""
     tau = np.zeros(4)
     work = np.empty((4, legs.OUT_COLUMNS))
     status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, work)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
-    n = index.shape[0]
-    model_work, qt, vt, s, a0, out = (np.empty((4, legs.OUT_COLUMNS)), np.empty(n), np.empty(n), np.empty((n, 3)),
-                                      np.empty(n), np.empty(tree_dynamics.TERMS_SIZE))
-    status, i = tree_dynamics.terms(model_table, p, index, x0, x1, x2, v[0], v[1], v[2], model_work, qt, vt, s, a0,
-                                    out)
+    model_work = np.empty((4, legs.OUT_COLUMNS))
+    status, i = tree_dynamics.terms(model_table, p, index, x0, x1, x2, v[0], v[1], v[2], model_work, tw)
+    out = tw[5]
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
     a, b, c, d, e, f = out[0], out[1], out[2], out[3], out[4], out[5]
@@ -271,5 +269,6 @@ def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, 
     if bad >= 0:
         return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     saved = st.copy()
-    status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction)
+    status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction,
+                                                tree_dynamics.new_work(index.shape[0]))
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

@@ -23,7 +23,8 @@ t0 = time.perf_counter()
 import numpy as np
 from r4pin.tree_terms import N_PARAMETERS, reduced_terms
 t1 = time.perf_counter()
-reduced_terms(np.zeros(N_PARAMETERS), np.zeros(15), np.zeros(15), np.zeros((15, 3)), np.zeros(15), np.empty(9))
+reduced_terms(np.zeros(N_PARAMETERS), np.zeros(15), np.zeros((15, 2)), np.zeros(15), np.zeros((15, 3)), np.zeros(15),
+              np.empty(9))
 t2 = time.perf_counter()
 print(f"{t1 - t0:.3f} {t2 - t1:.3f}")
 """
@@ -45,10 +46,10 @@ def per_call(repeats: int = 200_000) -> tuple[float, float]:
     from r4pin.tree_terms import model_parameters, reduced_terms
 
     @njit
-    def loop(p, q, v, s, a0, out, n):
+    def loop(p, q, cs, v, s, a0, out, n):
         acc = 0.0
         for _ in range(n):
-            reduced_terms(p, q, v, s, a0, out)
+            reduced_terms(p, q, cs, v, s, a0, out)
             acc += out[0]
         return acc
 
@@ -56,16 +57,16 @@ def per_call(repeats: int = 200_000) -> tuple[float, float]:
     p = model_parameters(plant.model)
     tree = plant.assemble(np.array([0.05, -0.1, -0.55]), np.array([1.0, -2.0, 0.5]))
     s, a0 = np.ascontiguousarray(np.random.default_rng(0).normal(size=(15, 3))), np.zeros(15)
-    out = np.empty(9)
-    loop(p, tree.q, tree.v, s, a0, out, 10)
+    out, cs = np.empty(9), np.ascontiguousarray(np.stack([np.cos(tree.q), np.sin(tree.q)], axis=1))
+    loop(p, tree.q, cs, tree.v, s, a0, out, 10)
     best_numba = best_python = np.inf
     for _ in range(5):
         t = time.perf_counter()
-        loop(p, tree.q, tree.v, s, a0, out, repeats)
+        loop(p, tree.q, cs, tree.v, s, a0, out, repeats)
         best_numba = min(best_numba, (time.perf_counter() - t) / repeats)
         t = time.perf_counter()
         for _ in range(repeats // 10):
-            reduced_terms(p, tree.q, tree.v, s, a0, out)
+            reduced_terms(p, tree.q, cs, tree.v, s, a0, out)
         best_python = min(best_python, (time.perf_counter() - t) / (repeats // 10))
     return best_numba * 1e6, best_python * 1e6
 

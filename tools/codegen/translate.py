@@ -16,7 +16,12 @@ results): temporaries v[k] become scalar locals ``t{k}``, a branch's outputs
 ``y[k] = expr;`` are added to locals ``y{k}`` stored into ``out`` at the end, and each
 input element used is read once into a local at the top (p[111] → p111,
 s[3, 1] → s3_1, a0[7] → a0_7 ...), which halves numba's compile time against
-indexing at every use. CppAD's
+indexing at every use. The one
+substitution: a joint angle enters Pinocchio's revolute joints only through its cosine and
+sine, and CppAD prints them as ``cos(x[k])`` and ``sin(x[k])`` of the q input; they become
+reads of the input ``cs[j, 0]`` and ``cs[j, 1]`` (the caller's (cos q_j, sin q_j): r4pin's
+closed-form legs give them without an angle and without a trigonometric call), and a cosine
+or sine of anything else stops the translation. CppAD's
 conditional expressions, printed as ``if( a < b ) { v[k] = e1; } else { v[k] = e2; }``
 (Pinocchio's max(m1 + m2, eps) when it adds two inertias), become
 ``tk = e1 if a < b else e2``: a select, no control flow. Integer literals become
@@ -35,7 +40,9 @@ from pathlib import Path
 
 LINE_LENGTH = 120
 INDENT = "    "
-FUNCTIONS = {"cos": "math.cos", "sin": "math.sin"}  # every C function crba/rnea produce on these joints
+#: every C function crba/rnea produce on these joints: the cosine and sine of a joint angle, read from cs (column)
+TRIG = {"cos": 0, "sin": 1}
+TRIG_ARGUMENT = re.compile(r"\(\s*x\[(?P<index>\d+)\]\s*\)")
 STATEMENT = re.compile(r"^\s*(?P<array>[vy])\[(?P<index>\d+)\] = (?P<expr>.+);\s*$")
 CONDITION = re.compile(r"^\s*if\( (?P<left>.+?) (?P<op><=|>=|==|!=|<|>) (?P<right>.+) \) \{\s*$")
 TOKEN = re.compile(
@@ -59,8 +66,6 @@ them, an rnea that never couples them); each branch structure was traced once, o
 that branch alone, and its code runs here once per branch with that branch's inputs.
 """
 
-import math
-
 from numba import njit
 
 #: Pinocchio version whose algorithms were traced.
@@ -75,6 +80,10 @@ ARMATURE = {armature}
 GRAVITY = {gravity}
 NQ = {nq}
 NV = {nv}
+#: Rows of q the code reads (the prismatic joints' positions), and rows of cs it reads (each revolute joint's
+#: (cos q, sin q): its angle enters only through them).
+Q_ROWS = {q_rows}
+CS_ROWS = {cs_rows}
 #: The topology the code is valid for, joints 1 .. njoints-1 in Pinocchio's order:
 #: (name, joint type shortname, parent joint index, idx_q, idx_v).
 JOINTS = (
@@ -85,12 +94,14 @@ JOINTS = (
 REDUCED_TERMS = '''
 
 @njit(cache=True, error_model="numpy")
-def reduced_terms(p, q, v, s, a0, out):
+def reduced_terms(p, q, cs, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 
     Args:
         p: ({n_parameters},) model parameters (see PARAMETERS_PER_JOINT, ARMATURE, GRAVITY) [SI].
-        q, v: ({nq},), ({nv},) tree configuration [rad, m] and velocity, Pinocchio's order.
+        q: ({nq},) tree configuration [m] in Pinocchio's order; only rows Q_ROWS are read.
+        cs: ({nq}, 2) (cos q_j, sin q_j) of the joints' angles; only rows CS_ROWS are read.
+        v: ({nv},) tree velocity, Pinocchio's order.
         s: ({nv}, 3) velocity basis S (v = S·ẋ).
         a0: ({nv},) tree acceleration at ẍ = 0 (Ṡ·ẋ).
         out: (9,) written with [M00, M01, M02, M11, M12, M22, h0, h1, h2] [kg], [N].
@@ -107,6 +118,22 @@ class Inputs:
         self.per_joint = meta["parameters_per_joint"]
         self.armature, self.gravity = meta["armature"], meta["gravity"]
         self.jp, self.jv = branch["parameters"], branch["idx_v"]
+        self.reads: set[tuple[str, str]] = set()
+
+    def read(self, index: int) -> str:
+        """The local name of x[index], its read recorded."""
+        local, element = self.element(index)
+        self.reads.add((local, element))
+        return local
+
+    def trig(self, index: int, column: int) -> str:
+        """The local name of the cosine (column 0) or sine (1) of x[index], a joint angle, its read recorded."""
+        local, element = self.element(index)
+        if not element.startswith("q["):
+            raise ValueError(f"a cosine or sine of {element}, not of a joint angle")
+        row = element[2:-1]
+        self.reads.add((f"cs{row}_{column}", f"cs[{row}, {column}]"))
+        return f"cs{row}_{column}"
 
     def element(self, index: int) -> tuple[str, str]:
         """(local name, element of an argument) of x[index], e.g. ("s3_1", "s[3, 1]")."""
@@ -140,7 +167,7 @@ def translate_expression(expr: str, inputs: Inputs) -> list[str]:
             raise ValueError(f"cannot translate {expr[pos:pos + 40]!r} in {expr[:80]!r}")
         pos = m.end()
         if m["ref"] == "x":
-            tokens.append(inputs.element(int(m["index"]))[0])
+            tokens.append(inputs.read(int(m["index"])))
         elif m["ref"] == "v":
             tokens.append(f"t{m['index']}")
         elif m["number"] is not None:
@@ -149,9 +176,11 @@ def translate_expression(expr: str, inputs: Inputs) -> list[str]:
                 number = number.rstrip(".") + ".0"
             tokens.append(number)
         elif m["name"] is not None:
-            if m["name"] not in FUNCTIONS:
-                raise ValueError(f"unsupported function {m['name']!r} in {expr[:80]!r}")
-            tokens.append(FUNCTIONS[m["name"]])
+            argument = TRIG_ARGUMENT.match(expr, pos)
+            if m["name"] not in TRIG or argument is None:
+                raise ValueError(f"unsupported function call {expr[m.start():m.start() + 40]!r} in {expr[:80]!r}")
+            tokens.append(inputs.trig(int(argument["index"]), TRIG[m["name"]]))
+            pos = argument.end()
         else:
             tokens.append(m["op"])
     return tokens
@@ -207,8 +236,8 @@ def conditional(lines: list[str], inputs: Inputs) -> tuple[str, str, str]:
     return target, op, f"{first} if {left} {m['op']} {right} else {second}"
 
 
-def branch_code(c_source: str, inputs: Inputs, n_outputs: int, first: bool) -> tuple[list[str], set[tuple[str, str]]]:
-    """(lines of Python, input reads they need) running one branch's C and adding its outputs to y0, y1 ..."""
+def branch_code(c_source: str, inputs: Inputs, n_outputs: int, first: bool) -> list[str]:
+    """The lines of Python running one branch's C and adding its outputs to y0, y1 ... (reads in inputs.reads)."""
     lines = [line for line in c_source.splitlines() if line.strip() and not line.strip().startswith("//")]
     body, k = [], 0
     while k < len(lines):
@@ -224,32 +253,36 @@ def branch_code(c_source: str, inputs: Inputs, n_outputs: int, first: bool) -> t
     outputs = sorted(int(m) for m in re.findall(r"^\s*y\[(\d+)\] =", c_source, flags=re.M))
     if outputs != list(range(n_outputs)):
         raise ValueError(f"the C source sets outputs {outputs}, expected each of 0 .. {n_outputs - 1} once")
-    reads = {inputs.element(int(i)) for i in re.findall(r"\bx\[(\d+)\]", c_source)}
-    return body, reads
+    return body
 
 
 def read_order(read: tuple[str, str]) -> tuple:
     """Sort key of an input read: by argument, then index."""
     name, index = re.match(r"(\w+)\[(.*)\]", read[1]).groups()
-    return ("p", "q", "v", "s", "a0").index(name), tuple(int(i) for i in index.split(", "))
+    return ("p", "q", "cs", "v", "s", "a0").index(name), tuple(int(i) for i in index.split(", "))
 
 
 def translate(folder: Path) -> str:
     """The whole Python module for the generator's output folder."""
     meta = json.loads((folder / "terms.json").read_text())
     joints = meta["joints"]
-    header = HEADER.format(
-        joints="\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
-                         for j in joints),
-        **{k: meta[k] for k in ("pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "armature",
-                                "gravity", "nq", "nv")})
     sources = [(folder / structure["source"]).read_text() for structure in meta["structures"]]
     body, reads = [], set()
     for k, branch in enumerate(meta["branches"]):
         inputs = Inputs(meta["structures"][branch["structure"]], branch, meta)
-        code, needed = branch_code(sources[branch["structure"]], inputs, meta["n_outputs"], first=k == 0)
+        code = branch_code(sources[branch["structure"]], inputs, meta["n_outputs"], first=k == 0)
         body += [f"{INDENT}# the branch from {joints[branch['first_joint'] - 1]['name']}"] + code
-        reads |= needed
+        reads |= inputs.reads
+
+    def rows(name):
+        return tuple(sorted({int(element[len(name) + 1:].split(",")[0].rstrip("]")) for _, element in reads
+                             if element.startswith(name + "[")}))
+
+    header = HEADER.format(q_rows=rows("q"), cs_rows=rows("cs"),
+        joints="\n".join(f'    ("{j["name"]}", "{j["type"]}", {j["parent"]}, {j["idx_q"]}, {j["idx_v"]}),'
+                         for j in joints),
+        **{k: meta[k] for k in ("pinocchio", "cppadcg", "n_parameters", "parameters_per_joint", "armature",
+                                "gravity", "nq", "nv")})
     read_lines = [f"{INDENT}{local} = {element}" for local, element in sorted(reads, key=read_order)]
     stores = [f"{INDENT}out[{k}] = y{k}" for k in range(meta["n_outputs"])]
     return (header + REDUCED_TERMS.format(**{k: meta[k] for k in ("n_parameters", "nq", "nv")})
