@@ -79,6 +79,11 @@ class CapabilityMap:
         return _worst(self.isotropic, self.failures)
 
 
+#: Relative tie of CapabilityStatistics.argmin: values this close to the minimum count as equal to it (the
+#: round-off of an isotropic radius is about 1e-13 relative; real differences between sample points, 1e-3 and up)
+ARGMIN_TIE = 1e-9
+
+
 @dataclass(frozen=True)
 class CapabilityStatistics:
     """Statistics of the isotropic radius [m/s²] over a workspace sample, one failure case.
@@ -86,7 +91,7 @@ class CapabilityStatistics:
     Attributes:
         min, p5, median, mean, p95, max: over the reachable sample points [m/s²].
         uniformity: min / mean; cv: std / mean (module docstring).
-        argmin: (3,) where the minimum is [m].
+        argmin: (3,) where the minimum is [m]: the first sample point within ARGMIN_TIE of it.
         n: reachable points used.
     """
 
@@ -104,10 +109,12 @@ class CapabilityStatistics:
     @classmethod
     def of(cls, values: np.ndarray, points: np.ndarray) -> CapabilityStatistics:
         v = np.asarray(values, dtype=float)
-        mean = float(v.mean())
-        k = int(np.argmin(v))
-        return cls(float(v[k]), float(np.percentile(v, 5)), float(np.median(v)), mean,
-                   float(np.percentile(v, 95)), float(v.max()), float(v[k] / mean) if mean > 0 else 0.0,
+        mean, low = float(v.mean()), float(v.min())
+        # where the minimum is: the first point (in sample order) within ARGMIN_TIE of it, so that points the
+        # robot's symmetry makes equal, which differ by round-off only, give the same answer on every machine
+        k = int(np.argmax(v <= low + ARGMIN_TIE * abs(low)))
+        return cls(low, float(np.percentile(v, 5)), float(np.median(v)), mean,
+                   float(np.percentile(v, 95)), float(v.max()), low / mean if mean > 0 else 0.0,
                    float(v.std() / mean) if mean > 0 else 0.0, np.asarray(points[k], dtype=float), int(v.size))
 
     def as_dict(self, unit: float = STANDARD_GRAVITY) -> dict:

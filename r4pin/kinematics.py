@@ -316,16 +316,36 @@ def _parallel_measures(jm, limit):
     return _per_jacobian(jm, limit, CHECK, np.empty((0, 3, N_LEGS)))
 
 
+@njit(cache=True, inline="always")
+def _reach(table, x0, x1, x2, jacobian, limit, work):
+    """Whether the robot reaches plate position x: (status, failing leg, det/(trace/3)³ of JmᵀJm) — IK, and
+    with ``jacobian`` Jm with its serial and parallel singularity tests (the test of :func:`pseudo_inverse`)."""
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.JACOBIAN if jacobian else legs.IK, work)
+    if status != legs.OK or not jacobian:
+        return status, i, 1.0
+    a, b, c, d, e, f = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
+    ok, _, measure = _sym3.inv_sym3(a, b, c, d, e, f, limit)
+    return (legs.OK, -1, measure) if ok else (legs.PARALLEL, -1, measure)
+
+
 @njit(cache=True)
 def _workspace(table, x, limit, out):
     work = np.empty((4, legs.OUT_COLUMNS))
     for n in range(x.shape[0]):
-        status, _ = legs.point(table, x[n, 0], x[n, 1], x[n, 2], 0.0, 0.0, 0.0, legs.JACOBIAN, work)
-        if status == legs.OK:
-            a, b, c, d, e, f = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
-            ok, _, _ = _sym3.inv_sym3(a, b, c, d, e, f, limit)
-            status = legs.OK if ok else legs.PARALLEL
-        out[n] = status
+        out[n] = _reach(table, x[n, 0], x[n, 1], x[n, 2], True, limit, work)[0]
+
+
+@njit(cache=True)
+def first_unreachable(table, x, jacobian, limit):
+    """The first of the plate positions x (N, 3) the robot does not reach (:func:`_reach`): (status, its index,
+    its failing leg, its det/(trace/3)³), status OK and index −1 when it reaches them all. Nothing of size N is
+    allocated."""
+    work = np.empty((4, legs.OUT_COLUMNS))
+    for n in range(x.shape[0]):
+        status, i, measure = _reach(table, x[n, 0], x[n, 1], x[n, 2], jacobian, limit, work)
+        if status != legs.OK:
+            return status, n, i, measure
+    return legs.OK, -1, -1, 1.0
 
 
 @njit(cache=True)

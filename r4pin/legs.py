@@ -105,10 +105,11 @@ RATES = 5
 TREE_TRIG = 6
 
 # ---------------------------------------------------------------- the constant table, one row a leg
-# u, t (their x, y: both lie in the base plane), o = rtp·u − A (so p = x + o), li, Li, li², Li², 2·li,
-# the serial threshold tol·Li·li, the shoulder A
-UX, UY, TX, TY, OX, OY, OZ, ARM, FOREARM, ARM2, FOREARM2, TWO_ARM, SERIAL_LIMIT, AX, AY, AZ = range(16)
-TABLE_COLUMNS = 16
+# u, t (their x, y: both lie in the base plane), o = rtp·u − A (so p = x + o), li, Li, li², Li², 1/(2·li),
+# the serial threshold tol·Li·li, the shoulder A, 1/Li, 1/(li·Li)
+UX, UY, TX, TY, OX, OY, OZ, ARM, FOREARM, ARM2, FOREARM2, HALF_INV_ARM, SERIAL_LIMIT, AX, AY, AZ = range(16)
+INV_FOREARM, INV_ARM_FOREARM = 16, 17
+TABLE_COLUMNS = 18
 
 # ---------------------------------------------------------------- what leg() writes, one row a leg
 # q, the row of Jm, q̇, J̇m·ẋ, swing and tilt angles, their rates, their accelerations at ẍ = 0,
@@ -168,21 +169,23 @@ def leg_table(params: R4Params) -> np.ndarray:
         li, Li = float(g.arm_lengths[i]), float(g.forearm_lengths[i])
         o = g.plate_offsets[i] - g.shoulders[i]
         table[i] = (g.u[i, 0], g.u[i, 1], g.t[i, 0], g.t[i, 1], o[0], o[1], o[2], li, Li, li * li, Li * Li,
-                    2.0 * li, SERIAL_SINGULARITY_TOLERANCE * Li * li, *g.shoulders[i])
+                    1.0 / (2.0 * li), SERIAL_SINGULARITY_TOLERANCE * Li * li, *g.shoulders[i], 1.0 / Li,
+                    1.0 / (li * Li))
     table.setflags(write=False)
     return table
 
 
 # ---------------------------------------------------------------- kernels
 @njit(cache=True)
-def _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez):
+def _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, qd, ex, ey, ez):
     """(θ̇1, θ̇2, l̇x, l̇z): the forearm's swing and tilt rates, and the rates of its direction's arm-frame
-    x and z components, for a forearm rate ḋ = (ex, ey, ez) and q̇ (l̇ = Ry(q)ᵀ·ḋ/Li − ω × l)."""
-    ex, ey, ez = ex / Li, ey / Li, ez / Li
+    x and z components, for a forearm rate ḋ = (ex, ey, ez) and q̇ (l̇ = Ry(q)ᵀ·ḋ/Li − ω × l); the
+    reciprocals of lx² + lz², cos θ2 and Li given."""
+    ex, ey, ez = ex * inv_Li, ey * inv_Li, ez * inv_Li
     du, dt, dz = ex * ux + ey * uy, ex * tx + ey * ty, ez
     lxd = cq * du - sq * dz - qd * lz
     lzd = sq * du + cq * dz + qd * lx
-    return (lz * lxd - lx * lzd) / den, dt / cos_tilt, lxd, lzd
+    return (lz * lxd - lx * lzd) * inv_den, dt * inv_cos_tilt, lxd, lzd
 
 
 @njit(cache=True)
@@ -194,18 +197,18 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     quantities except q (column Q is left as it was); level TREE_TRIG: TREE_ACCEL's except the angles.
     """
     ux, uy, tx, ty = table[i, UX], table[i, UY], table[i, TX], table[i, TY]
-    li, Li = table[i, ARM], table[i, FOREARM]
+    li = table[i, ARM]
     px, py, pz = x0 + table[i, OX], x1 + table[i, OY], x2 + table[i, OZ]
     a = px * ux + py * uy
     b = px * tx + py * ty
     r2 = a * a + pz * pz
-    k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) / table[i, TWO_ARM]
-    r = math.sqrt(r2)
-    cos_psi = k / r if r2 > 0.0 else 2.0
+    k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) * table[i, HALF_INV_ARM]
+    inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+    cos_psi = k * inv_r if r2 > 0.0 else 2.0
     if not -1.0 <= cos_psi <= 1.0:
         return UNREACHABLE
     sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)
-    cos_phi, sin_phi = a / r, pz / r
+    cos_phi, sin_phi = a * inv_r, pz * inv_r
     cq = cos_phi * cos_psi - sin_phi * sin_psi  # q = −φ − ψ
     sq = -(sin_phi * cos_psi + cos_phi * sin_psi)
     lc, ls = li * cq, li * sq
@@ -226,30 +229,35 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     dx, dy = px - ax, py - ay
     sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
     ds = dx * sx + dy * sy + dz * sz
-    out[i, TRANSMISSION] = abs(ds) / (li * Li)
+    out[i, TRANSMISSION] = abs(ds) * table[i, INV_ARM_FOREARM]
     if abs(ds) < table[i, SERIAL_LIMIT]:
         return SERIAL
-    jx, jy, jz = dx / ds, dy / ds, dz / ds
+    inv_ds = 1.0 / ds
+    jx, jy, jz = dx * inv_ds, dy * inv_ds, dz * inv_ds
     out[i, JX], out[i, JY], out[i, JZ] = jx, jy, jz
     if level == JACOBIAN:
         return OK
     qd = jx * v0 + jy * v1 + jz * v2
     ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd  # ḋ
-    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) / ds
+    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) * inv_ds
     out[i, QD], out[i, JD] = qd, jd
     if level == VELOCITY:
         return OK
-    du, dt, dzz = (dx * ux + dy * uy) / Li, (dx * tx + dy * ty) / Li, dz / Li
+    inv_Li = table[i, INV_FOREARM]
+    du, dt, dzz = (dx * ux + dy * uy) * inv_Li, (dx * tx + dy * ty) * inv_Li, dz * inv_Li
     lx, ly, lz = cq * du - sq * dzz, dt, sq * du + cq * dzz  # forearm direction in the arm frame
     sin_tilt = ly if -1.0 <= ly <= 1.0 else (-1.0 if ly < -1.0 else 1.0)
     den = lx * lx + lz * lz
     cos_tilt = math.sqrt(den)  # |l| = 1: cos θ2 = √(lx² + lz²)
-    swing_d, tilt_d, lxd, lzd = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, qd, ex, ey, ez)
+    inv_cos_tilt = 1.0 / cos_tilt
+    inv_den = inv_cos_tilt * inv_cos_tilt
+    swing_d, tilt_d, lxd, lzd = _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, qd, ex, ey,
+                                       ez)
     if angles:
         out[i, SWING], out[i, TILT] = math.atan2(-lx, -lz), math.asin(sin_tilt)
     out[i, SWING_D], out[i, TILT_D] = swing_d, tilt_d
     out[i, Q_CS], out[i, Q_CS + 1] = cq, sq
-    out[i, SWING_CS], out[i, SWING_CS + 1] = -lz / cos_tilt, -lx / cos_tilt
+    out[i, SWING_CS], out[i, SWING_CS + 1] = -lz * inv_cos_tilt, -lx * inv_cos_tilt
     out[i, TILT_CS], out[i, TILT_CS + 1] = cos_tilt, sin_tilt
     if level == TREE:
         return OK
@@ -259,18 +267,18 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
         wx = (1.0 if col == 0 else 0.0) - sx * jc
         wy = (1.0 if col == 1 else 0.0) - sy * jc
         wz = (1.0 if col == 2 else 0.0) - sz * jc
-        s1, s2, _, _ = _rates(cq, sq, ux, uy, tx, ty, lx, lz, den, cos_tilt, Li, jc, wx, wy, wz)
+        s1, s2, _, _ = _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, jc, wx, wy, wz)
         out[i, SWING_S + col] = s1
         out[i, TILT_S + col] = s2
     # θ̈ at ẍ = 0: d̈ = (B − A)·q̇² − s·(J̇m·ẋ), then l̈ in the arm frame (see the module docstring)
     qd2 = qd * qd
-    fx, fy, fz = (ax * qd2 - sx * jd) / Li, (ay * qd2 - sy * jd) / Li, (-ls * qd2 - sz * jd) / Li
+    fx, fy, fz = (ax * qd2 - sx * jd) * inv_Li, (ay * qd2 - sy * jd) * inv_Li, (-ls * qd2 - sz * jd) * inv_Li
     fu, ft = fx * ux + fy * uy, fx * tx + fy * ty
     lxdd = cq * fu - sq * fz - 2.0 * qd * lzd + qd2 * lx - jd * lz
     lydd = ft
     lzdd = sq * fu + cq * fz + 2.0 * qd * lxd + qd2 * lz + jd * lx
-    out[i, SWING_A0] = (lz * lxdd - lx * lzdd) / den - swing_d * 2.0 * (lx * lxd + lz * lzd) / den
-    out[i, TILT_A0] = (lydd + ly * tilt_d * tilt_d) / cos_tilt
+    out[i, SWING_A0] = (lz * lxdd - lx * lzdd) * inv_den - swing_d * 2.0 * (lx * lxd + lz * lzd) * inv_den
+    out[i, TILT_A0] = (lydd + ly * tilt_d * tilt_d) * inv_cos_tilt
     return OK
 
 

@@ -30,7 +30,9 @@ __all__ = ["CHUNK", "CHUNK_BYTES", "RunCost", "run_cost", "MemoryRecord", "Strea
 #: samples a chunk (2 s at 10 kHz); a multiple of the 2000 samples between progress reports
 CHUNK = 20_000
 #: peak bytes of one chunk's buffers and temporaries, per sample: the reference and its temporaries,
-#: the noise, the chunk's record, and the pre-run check's (4, 20) leg table a sample (640 B)
+#: the noise, the chunk's record (the pre-run check allocates nothing a sample). A bound: the peak
+#: tracemalloc sees in a streamed run is 11.9 MB while sampling a pick-and-place chunk, 17.5 MB while
+#: writing the result file (a 4 MB copy block and zlib's buffers), under the 30 MB this gives
 CHUNK_SAMPLE_BYTES = 1500
 CHUNK_BYTES = CHUNK * CHUNK_SAMPLE_BYTES
 #: bytes a sample of a reference kept whole (for a controller's prepare hook): t and three (N, 3) arrays

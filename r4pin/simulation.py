@@ -25,7 +25,7 @@ from . import _validate, legs, resources
 from . import sampled_loop as sl
 from .control.base import Controller
 from .errors import InvalidInputError, SimulationDivergedError, SingularityError, UnreachableError
-from .kinematics import _parallel_measures
+from .kinematics import first_unreachable
 from .legs import INVERSE_LIMIT, Legs
 from .params import N_LEGS, R4Params
 from .paths import check_output_path
@@ -366,11 +366,7 @@ def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian
     """
     positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
     robot = Legs(params)
-    out = np.empty((len(positions), N_LEGS, legs.OUT_COLUMNS))
-    status, k, leg = legs.batch(robot.table, positions, positions, legs.JACOBIAN if jacobian else legs.IK, out)
-    if status == legs.OK and jacobian:
-        k, measure = _parallel_measures(np.ascontiguousarray(out[..., legs.JX:legs.JZ + 1]), INVERSE_LIMIT)
-        status = legs.PARALLEL if k >= 0 else legs.OK
+    status, k, leg, measure = first_unreachable(robot.table, positions, jacobian, INVERSE_LIMIT)
     if status == legs.OK:
         return
     try:

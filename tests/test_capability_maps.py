@@ -85,6 +85,19 @@ def test_statistics_match_numpy(model, params):
     assert set(s.as_dict()) >= {"min", "uniformity", "cv", "argmin"}
 
 
+def test_the_minimum_is_placed_at_the_first_of_points_equal_up_to_round_off():
+    """Points the robot's symmetry makes equal differ by round-off only: argmin is the first of them in sample
+    order whichever is smaller by an ulp (so on every machine), and a real difference is still seen."""
+    from r4pin.capability_maps import CapabilityStatistics
+
+    points = np.array([[0.0, 0.0, -0.5], [0.3, 0.0, -0.5], [0.0, 0.3, -0.5], [-0.3, 0.0, -0.5]])
+    for tied in ([2.0, 1.0, 1.0 - 2e-16, 3.0], [2.0, 1.0 - 2e-16, 1.0, 3.0]):
+        s = CapabilityStatistics.of(np.array(tied), points)
+        assert s.argmin.tolist() == points[1].tolist() and s.min == min(tied)
+    s = CapabilityStatistics.of(np.array([2.0, 1.0, 1.0 - 1e-6, 3.0]), points)
+    assert s.argmin.tolist() == points[2].tolist()
+
+
 def test_plot(xy_map, model, tmp_path):
     xz = capability_slice(model, "xz", 0.0, n=9)
     path = plot_capability_maps([xy_map, xz], tmp_path / "maps.png", title="test")

@@ -245,19 +245,33 @@ runs = [simulate(short, DualSpace(p, preload=5.0), SimplifiedModel(p), duration=
         simulate(short, DualSpace(p), ClosedLoopModel(p), duration=0.003)]
 np.save(sys.argv[1], np.vstack([np.hstack([r.x, r.xdot, r.tau, r.q_measured]) for r in runs]))
 """
+#: rows of the simplified-model runs above (201 + 201 + 201 samples), which come first
+_SIMPLIFIED_ROWS = 3 * 201
 
 
 def test_compiled_runs_are_the_same_code_run_as_python_bit_for_bit(tmp_path):
     """numba compiles without fast-math: same IEEE operations, same order, same bits (no FMA
-    contraction, same libm) as the kernels executed by the interpreter."""
+    contraction, same libm) as the kernels executed by the interpreter. One exception: the generated
+    closed-loop terms (r4pin.tree_terms) may fuse multiplies and adds (fastmath "contract"), so the two
+    closed-loop runs agree to a bound instead: their M and h differ by ≲ 1e-14 of their scale
+    (tests/test_generated_terms.py), which over the 30 samples of 0.1 ms moves x and ẋ by far less than an
+    ulp of their scale (|Δẍ|·t² ≈ 1e-15·100 m/s²·(3 ms)² ≈ 1e-18 m): allowed, 64 ulps of 1 m (1.4e-14) and
+    of 1 m/s; the readings are IK of x (the same ulps times |∂q/∂x| ≲ 5 rad/m); the torques the controllers'
+    gains times those (Kd/Ts = 4e5 N/m on the Cartesian error, times |H| ≲ 1 m; ComputedTorque's M·ẍ + h to
+    1e-14 relative of ~100 N·m): 64 ulps × 5 × 4e5 ≈ 3e-8 N·m."""
     outputs = []
     for jit in ("0", "1"):
         env = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit == "0" else "0")
         path = tmp_path / f"jit{jit}.npy"
         subprocess.run([sys.executable, "-c", _SAME_CODE_AS_PYTHON, str(path)], env=env, check=True, timeout=600)
         outputs.append(np.load(path))
-    assert outputs[0].shape == outputs[1].shape
-    assert np.array_equal(outputs[0], outputs[1])
+    python, compiled = outputs
+    assert python.shape == compiled.shape
+    simplified = _SIMPLIFIED_ROWS
+    assert np.array_equal(python[:simplified], compiled[:simplified])
+    ulps = 64 * np.finfo(float).eps
+    tolerance = np.repeat([ulps, ulps, ulps * 5 * 4e5, ulps * 5], [3, 3, 4, 4])  # x, ẋ, τ, q_measured
+    assert np.all(np.abs(python[simplified:] - compiled[simplified:]) <= tolerance)
 
 
 # ------------------------------------------------------------------ the prepare hook

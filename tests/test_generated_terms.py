@@ -177,15 +177,21 @@ def test_a_changed_model_changes_the_terms_as_pinocchio_does(change, rng):
 
 def test_the_python_source_is_the_compiled_function(rng):
     """The generated function run as plain Python (as under NUMBA_DISABLE_JIT) gives the compiled results
-    (same operations in the same order, on the same inputs: no function call left in it)."""
+    up to rounding: the same operations in the same order, except that the compiled code may fuse a multiply
+    and an add (fastmath "contract", an FMA rounded once). Each result then differs by at most the rounding
+    bound of the module docstring (n·u of its absolute-value scale, n·u ≲ 1e-14): RTOL of the scale."""
     model = r4pin.ClosedLoopModel(R4Params()).model
+    data = model.createData()
     p = model_parameters(model)
-    q, v, s, a0 = arbitrary_inputs(model, rng)
-    compiled, python = np.empty(9), np.empty(9)
-    cs = trig(q)
-    reduced_terms(p, q, cs, v, s, a0, compiled)
-    reduced_terms.py_func(p, q, cs, v, s, a0, python)
-    np.testing.assert_allclose(python, compiled, rtol=1e-13, atol=0)
+    for _ in range(20):
+        q, v, s, a0 = arbitrary_inputs(model, rng)
+        cs = trig(q)
+        compiled, python = np.empty(9), np.empty(9)
+        reduced_terms(p, q, cs, v, s, a0, compiled)
+        reduced_terms.py_func(p, q, cs, v, s, a0, python)
+        scale_m, scale_h = scales(model, data, q, v, s, a0)
+        scale = np.concatenate([[scale_m[i, j] for i, j in UPPER], scale_h])
+        assert np.all(np.abs(python - compiled) <= RTOL * scale)
 
 
 def test_parameter_vector():

@@ -143,9 +143,11 @@ def test_a_streamed_run_whose_controller_raises_writes_nothing(monkeypatch, tmp_
 # ------------------------------------------------------------------------------------------ memory and disk
 def test_the_memory_estimate_bounds_what_a_run_allocates(tmp_path):
     """tracemalloc sees every numpy buffer: the peak of a run stays under run_cost's estimate, in memory and
-    streamed; streamed, the peak does not grow with the length of the run."""
+    streamed; streamed, the peak does not grow with the length of the run (once a column of the record is
+    longer than the block the result file is copied in, result_stream._BLOCK = 4 MB: 131 072 rows of four
+    numbers, 13 s at 10 kHz, so the two streamed runs are longer than that)."""
     peaks = {}
-    for seconds, out in ((4.0, None), (4.0, "stream"), (8.0, "stream")):
+    for seconds, out in ((4.0, None), (16.0, "stream"), (32.0, "stream")):
         trajectory = _cycles(seconds)
         n = int(round(seconds / 1e-4)) + 1
         tracemalloc.start()
@@ -158,7 +160,7 @@ def test_the_memory_estimate_bounds_what_a_run_allocates(tmp_path):
         cost = recording.run_cost(n, 1, streaming=out is not None)
         assert peak <= cost.memory, (seconds, out, peak, cost.memory)
         peaks[(seconds, out)] = peak
-    assert peaks[(8.0, "stream")] < 1.2 * peaks[(4.0, "stream")]
+    assert peaks[(32.0, "stream")] < 1.2 * peaks[(16.0, "stream")]
     assert peaks[(4.0, None)] > 2 * 40001 * 144 * 0.9  # the whole record, held twice at the end, is in it
 
 

@@ -479,13 +479,21 @@ STD_FRACTION = 0.1
 #: errors, residual and payload σ moved by up to 2e-3 relative (0.02 leaves 10×), and its cross-validation,
 #: which predicts with that estimate, by 1.2 % (0.1 leaves 8×). Its estimates are compared by
 #: :data:`STD_FRACTION`; a change over σ ("…_over_std", a difference of two such estimates in units of σ)
-#: at 2·STD_FRACTION absolute. Entries: (path prefix, part of the path, relative, absolute tolerance); the
-#: first that matches applies.
+#: at 2·STD_FRACTION absolute.
+#:
+#: The inverse-fidelity search's best point is an L-BFGS-B minimum of a surrogate (validation/inverse_search.py),
+#: and what follows from it (the point simulated there, its residuals and Jacobian, the profiles from the best
+#: points, the predictions with the fitted values) moves with it. Its stopping test (scipy's ftol = 2.2e-9,
+#: relative, on the sum of squares) lets the end point move by up to about √ftol ≈ 5e-5 relative when round-off
+#: elsewhere changes the objective's last bits. Measured: FMA in the generated closed-loop terms moved the fitted
+#: values by 4e-8 and a residual near zero by 1.2e-6 relative; 1e-4 is the bound with a margin of 2.
+#: Entries: (path prefix, part of the path, relative, absolute tolerance); the first that matches applies.
 LOOSER = (("/identification/", "condition_number", 0.5, 0.0),
           ("/identification/", "_over_std", 0.0, 2 * STD_FRACTION),
           ("/identification/cross_validation/form_b/", "", 0.1, 0.0),
           ("/identification/", "form_b", 0.02, 0.0),
-          ("/identification/", "", 1e-3, 0.0))
+          ("/identification/", "", 1e-3, 0.0),
+          ("/inverse_fidelity/sets/", "", 1e-4, 0.0))
 
 
 def _tolerances(path: str, rtol: float, atol: float) -> tuple[float, float]:

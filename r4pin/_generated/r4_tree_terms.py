@@ -53,7 +53,7 @@ JOINTS = (
 )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def reduced_terms(p, q, cs, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 

@@ -67,21 +67,28 @@ class Spiral(Trajectory):
         big = 2.0 * math.pi / self.ramp_duration
         theta = big * (t - self.ramp_start) + 1.5 * math.pi
         inside = (t >= self.ramp_start) & (t <= self.ramp_start + self.ramp_duration)
-        k = np.where(inside, 0.5 * (1.0 + np.sin(theta)), 0.0)
-        k1 = np.where(inside, 0.5 * big * np.cos(theta), 0.0)
-        k2 = np.where(inside, -0.5 * big * big * np.sin(theta), 0.0)
+        sin, cos = np.sin(theta), np.cos(theta)
+        k = np.where(inside, 0.5 * (1.0 + sin), 0.0)
+        k1 = np.where(inside, 0.5 * big * cos, 0.0)
+        k2 = np.where(inside, -0.5 * big * big * sin, 0.0)
         return k, k1, k2
 
     def _sample(self, t: np.ndarray) -> TrajectorySample:
+        # x = c + r·k·e, e = (sin ωt, cos ωt, 0) the radial direction (sin(ωt + π/2) = cos ωt), and its
+        # derivatives (product rule), written component by component (no (N, 3) temporaries)
         k, k1, k2 = self.modulation(t)
         w, r = self.omega, self.radius
-        s, c = np.sin(w * t), np.cos(w * t)  # sin(ωt + π/2) = cos ωt
-        zero = np.zeros_like(t)
-        e = np.stack([s, c, zero], axis=-1)  # radial direction
-        de = np.stack([w * c, -w * s, zero], axis=-1)  # d/dt of e
-        dde = np.stack([-w * w * s, -w * w * c, zero], axis=-1)
-        k, k1, k2 = k[..., None], k1[..., None], k2[..., None]
-        pos = self.center + r * k * e
-        vel = r * (k1 * e + k * de)
-        acc = r * (k2 * e + 2.0 * k1 * de + k * dde)
+        s, c = np.sin(w * t), np.cos(w * t)
+        ws, wc, ww = w * s, w * c, -w * w  # de = (ω·cos, −ω·sin), dde = −ω²·e
+        two_k1 = 2.0 * k1
+        pos, vel, acc = (np.empty(t.shape + (3,)) for _ in range(3))
+        rk = r * k
+        pos[..., 0] = self.center[0] + rk * s
+        pos[..., 1] = self.center[1] + rk * c
+        vel[..., 0] = r * (k1 * s + k * wc)
+        vel[..., 1] = r * (k1 * c + k * -ws)
+        acc[..., 0] = r * (k2 * s + two_k1 * wc + k * (ww * s))
+        acc[..., 1] = r * (k2 * c + two_k1 * -ws + k * (ww * c))
+        pos[..., 2] = self.center[2]
+        vel[..., 2] = acc[..., 2] = 0.0
         return TrajectorySample(pos, vel, acc)

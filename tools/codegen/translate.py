@@ -27,6 +27,13 @@ conditional expressions, printed as ``if( a < b ) { v[k] = e1; } else { v[k] = e
 ``tk = e1 if a < b else e2``: a select, no control flow. Integer literals become
 float literals (C would convert them; Python's int/int division would not match).
 Anything outside this small grammar stops the translation with an error.
+
+The function is compiled with one fast-math flag, ``contract``: LLVM may fuse a multiply
+and an add into one FMA instruction, rounded once instead of twice (as accurate or more;
+nothing else of IEEE arithmetic is relaxed: no reassociation, NaN and infinities kept).
+On a CPU with FMA it makes a call about a quarter faster. The price: the compiled
+results differ in the last bits from the same code run by the interpreter
+(NUMBA_DISABLE_JIT) and between CPUs with and without FMA.
 Standard library only.
 """
 
@@ -93,7 +100,7 @@ JOINTS = (
 
 REDUCED_TERMS = '''
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={{"contract"}})
 def reduced_terms(p, q, cs, v, s, a0, out):
     """M = Sᵀ·M_t(q)·S and h = Sᵀ·rnea(q, v, a0) for the tree of JOINTS.
 
