@@ -32,8 +32,9 @@ TERMS_SIZE = 9
 @njit(cache=True)
 def new_work(n):
     """The work of :func:`terms` for a tree of n joints, allocated once by a caller that evaluates many states:
-    (q (n,), cs (n, 2), v (n,), S (n, 3), a₀ (n,), out (TERMS_SIZE,)), the generated terms' inputs and output."""
-    return np.empty(n), np.empty((n, 2)), np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(TERMS_SIZE)
+    (q (n,), cs (n, 2), v (n,), S (n, 3), a₀ (n,), out (TERMS_SIZE,)), the generated terms' inputs and output
+    (q and cs zero until written: tree.trig_basis writes only the rows the generated code reads)."""
+    return np.zeros(n), np.zeros((n, 2)), np.empty(n), np.empty((n, 3)), np.empty(n), np.empty(TERMS_SIZE)
 
 
 @njit(cache=True, inline="always")

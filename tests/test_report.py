@@ -70,13 +70,22 @@ def test_compare_summaries_finds_changes():
     assert compare_summaries(a, b) == ["/x/y[1]: committed 2.001, fresh 2.0"]
     # the identification's design-dependent numbers at their own tolerances (validation.report.LOOSER)
     k = {"identification": {"design": {"condition_number": 100.0}, "theta": [1.0]}}
-    assert compare_summaries({"identification": {"design": {"condition_number": 140.0}, "theta": [1.0005]}}, k) == []
-    assert len(compare_summaries({"identification": {"design": {"condition_number": 210.0}, "theta": [1.002]}}, k)) == 2
-    # an estimate agrees within a tenth of its standard error (validation.report.STD_FRACTION), entry by entry
+    assert compare_summaries({"identification": {"design": {"condition_number": 140.0}, "theta": [1.015]}}, k) == []
+    assert len(compare_summaries({"identification": {"design": {"condition_number": 210.0}, "theta": [1.03]}}, k)) == 2
+    # an estimate agrees within STD_FRACTION (0.3) of its standard error, entry by entry
     est = {"identification": {"idim": {"theta": [10.0, -5.0], "error": [9.0, -5.1], "std": [2.0, 0.5]}}}
-    near = {"identification": {"idim": {"theta": [10.19, -5.04], "error": [9.19, -5.14], "std": [2.0, 0.5]}}}
-    far = {"identification": {"idim": {"theta": [10.19, -5.06], "error": [9.0, -5.1], "std": [2.0, 0.5]}}}
+    near = {"identification": {"idim": {"theta": [10.59, -5.14], "error": [9.59, -5.24], "std": [2.0, 0.5]}}}
+    far = {"identification": {"idim": {"theta": [10.61, -5.16], "error": [9.0, -5.1], "std": [2.0, 0.5]}}}
     assert compare_summaries(near, est) == []
-    assert compare_summaries(far, est) == ["/identification/idim/theta[0]: committed 10.0, fresh 10.19",
-                                           "/identification/idim/theta[1]: committed -5.0, fresh -5.06"]
+    assert compare_summaries(far, est) == ["/identification/idim/theta[0]: committed 10.0, fresh 10.61",
+                                           "/identification/idim/theta[1]: committed -5.0, fresh -5.16"]
+    # an optimiser's stopping point (the inverse-fidelity search) at 1e-4, a diverging run's torque peaks at 1e-3
+    inv = {"inverse_fidelity": {"sets": {"A": {"best": {"residuals": [0.2]}}}}}
+    assert compare_summaries({"inverse_fidelity": {"sets": {"A": {"best": {"residuals": [0.20001]}}}}}, inv) == []
+    assert len(compare_summaries({"inverse_fidelity": {"sets": {"A": {"best": {"residuals": [0.2001]}}}}}, inv)) == 1
+    peaks = {"failure": {"cases": {"c": {"unchanged": {"torque_peaks_after": [100.0]}, "informed": {"x": [1.0]}}}}}
+    assert compare_summaries({"failure": {"cases": {"c": {"unchanged": {"torque_peaks_after": [100.05]},
+                                                          "informed": {"x": [1.0]}}}}}, peaks) == []
+    assert len(compare_summaries({"failure": {"cases": {"c": {"unchanged": {"torque_peaks_after": [100.0]},
+                                                              "informed": {"x": [1.00001]}}}}}, peaks)) == 1
     assert compare_summaries({"x": {}}, {"x": {"k": 1}}) == ["/x/k: missing from the fresh run"]

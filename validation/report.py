@@ -460,9 +460,11 @@ def _versions() -> dict:
 #: every entry is within this fraction of its committed standard error. Why a fraction of σ: the last bit of
 #: the simulation changes the measured data by far less than the noise that sets σ (encoder counts that
 #: flip, out of hundreds of noisy samples), so it moves the estimate by a small fraction of σ, however
-#: ill-conditioned the regressor (σ grows with the conditioning too). Measured: form (b), realistic data,
-#: AVX-512 against AVX2 (same code), moved by up to 0.023 σ (3.6 % of the value); 0.1 leaves 4×.
-STD_FRACTION = 0.1
+#: ill-conditioned the regressor (σ grows with the conditioning too). Measured, AVX-512 against AVX2 (same
+#: code): the quick report's form (b), realistic data, moved by up to 0.023 σ (3.6 % of the value); the full
+#: report's DIDIM estimates, whose excitation design (an SLSQP optimum, below) moved too, by up to 0.16 σ;
+#: 0.3 leaves about 2×.
+STD_FRACTION = 0.3
 
 #: Parts of the summary compared at looser tolerances than the default, and why. The
 #: identification's excitation is an SLSQP optimum (r4pin.identification.excitation): its iterates follow
@@ -470,7 +472,9 @@ STD_FRACTION = 0.1
 #: moves with round-off elsewhere in the code. Measured: one ulp in the leg kernel's q (atan2(sin q, cos q)
 #: instead of −atan2(c, a) − acos(K/R)) moved the designs' condition numbers by up to 4.4 % (quick report)
 #: and 23 % (full report: 11.97 → 9.24 for form (a) dumbbell), and every other identification number by
-#: at most 1.6e-5 relative; the tolerances below leave a margin of 2× and 60×. The identification's
+#: at most 1.6e-5 relative; between an AVX-512 and an AVX2 machine (same code), the full report's DIDIM
+#: numbers (σ, standard errors, residuals, the spiral tracked with the identified model) moved by up to 0.67 %;
+#: the tolerances below leave a margin of 2× and 3×. The identification's
 #: physics (parameters recovered from ideal data to 1e-12, the base-parameter rank) is tested against the
 #: simulator's truth in tests/test_identification.py, not here.
 #:
@@ -487,13 +491,19 @@ STD_FRACTION = 0.1
 #: relative, on the sum of squares) lets the end point move by up to about √ftol ≈ 5e-5 relative when round-off
 #: elsewhere changes the objective's last bits. Measured: FMA in the generated closed-loop terms moved the fitted
 #: values by 4e-8 and a residual near zero by 1.2e-6 relative; 1e-4 is the bound with a margin of 2.
+#:
+#: The uncompensated actuator-failure runs ("unchanged": the controller does not know) diverge: the plate leaves
+#: the workspace and the run stops. Along a diverging trajectory the instability's growth amplifies round-off, and
+#: the peak torques after the failure come from its last samples. Measured: FMA in the generated closed-loop terms
+#: moved one of them by 9e-5 relative (the run's stop sample and error unchanged); 1e-3 leaves 10×.
 #: Entries: (path prefix, part of the path, relative, absolute tolerance); the first that matches applies.
 LOOSER = (("/identification/", "condition_number", 0.5, 0.0),
           ("/identification/", "_over_std", 0.0, 2 * STD_FRACTION),
           ("/identification/cross_validation/form_b/", "", 0.1, 0.0),
           ("/identification/", "form_b", 0.02, 0.0),
-          ("/identification/", "", 1e-3, 0.0),
-          ("/inverse_fidelity/sets/", "", 1e-4, 0.0))
+          ("/identification/", "", 0.02, 0.0),
+          ("/inverse_fidelity/sets/", "", 1e-4, 0.0),
+          ("/failure/cases/", "/unchanged/torque_peaks_after", 1e-3, 0.0))
 
 
 def _tolerances(path: str, rtol: float, atol: float) -> tuple[float, float]:
