@@ -319,8 +319,9 @@ def _parallel_measures(jm, limit):
 @njit(cache=True, inline="always")
 def _reach(table, x0, x1, x2, jacobian, limit, work):
     """Whether the robot reaches plate position x: (status, failing leg, det/(trace/3)³ of JmᵀJm) — IK, and
-    with ``jacobian`` Jm with its serial and parallel singularity tests (the test of :func:`pseudo_inverse`)."""
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.JACOBIAN if jacobian else legs.IK, work)
+    with ``jacobian`` Jm with its serial and parallel singularity tests (the test of :func:`pseudo_inverse`;
+    legs level RATES: the tests of level JACOBIAN without computing the angles, which nothing here reads)."""
+    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.RATES if jacobian else legs.IK, work)
     if status != legs.OK or not jacobian:
         return status, i, 1.0
     a, b, c, d, e, f = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
