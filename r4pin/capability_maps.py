@@ -34,6 +34,8 @@ __all__ = [
     "capability_statistics",
     "workspace_grid",
     "reachable_mask",
+    "first_extreme",
+    "ARGMIN_TIE",
 ]
 
 #: label → failed motors: the robot with four motors and with each single failure.
@@ -84,6 +86,15 @@ class CapabilityMap:
 ARGMIN_TIE = 1e-9
 
 
+def first_extreme(values, largest: bool = False) -> int:
+    """Index of the first of ``values`` within ARGMIN_TIE (relative) of their smallest (or largest): where the
+    extreme is, the same on every machine when points the robot's symmetry makes equal differ by round-off."""
+    v = np.asarray(values, dtype=float)
+    top = float(v.max() if largest else v.min())
+    near = v >= top - ARGMIN_TIE * abs(top) if largest else v <= top + ARGMIN_TIE * abs(top)
+    return int(np.argmax(near))
+
+
 @dataclass(frozen=True)
 class CapabilityStatistics:
     """Statistics of the isotropic radius [m/s²] over a workspace sample, one failure case.
@@ -91,7 +102,7 @@ class CapabilityStatistics:
     Attributes:
         min, p5, median, mean, p95, max: over the reachable sample points [m/s²].
         uniformity: min / mean; cv: std / mean (module docstring).
-        argmin: (3,) where the minimum is [m]: the first sample point within ARGMIN_TIE of it.
+        argmin: (3,) where the minimum is [m]: the first sample point within ARGMIN_TIE of it (first_extreme).
         n: reachable points used.
     """
 
@@ -110,9 +121,7 @@ class CapabilityStatistics:
     def of(cls, values: np.ndarray, points: np.ndarray) -> CapabilityStatistics:
         v = np.asarray(values, dtype=float)
         mean, low = float(v.mean()), float(v.min())
-        # where the minimum is: the first point (in sample order) within ARGMIN_TIE of it, so that points the
-        # robot's symmetry makes equal, which differ by round-off only, give the same answer on every machine
-        k = int(np.argmax(v <= low + ARGMIN_TIE * abs(low)))
+        k = first_extreme(v)
         return cls(low, float(np.percentile(v, 5)), float(np.median(v)), mean,
                    float(np.percentile(v, 95)), float(v.max()), low / mean if mean > 0 else 0.0,
                    float(v.std() / mean) if mean > 0 else 0.0, np.asarray(points[k], dtype=float), int(v.size))

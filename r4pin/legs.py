@@ -203,8 +203,10 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     b = px * tx + py * ty
     r2 = a * a + pz * pz
     k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) * table[i, HALF_INV_ARM]
-    inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
-    cos_psi = k * inv_r if r2 > 0.0 else 2.0
+    if not r2 > 0.0:  # the attachment on the actuator axis (or NaN): no triangle
+        return UNREACHABLE
+    inv_r = 1.0 / math.sqrt(r2)
+    cos_psi = k * inv_r
     if not -1.0 <= cos_psi <= 1.0:
         return UNREACHABLE
     sin_psi = math.sqrt(1.0 - cos_psi * cos_psi)

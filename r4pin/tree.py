@@ -136,6 +136,23 @@ def assemble(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out
 
 
 @njit(cache=True, inline="always")
+def _leg_rows(work, i, m, sw, tl, s_out, a0_out):
+    """Leg i's rows of S and its a₀ entries (motor, swing, tilt; legs level TREE_ACCEL or TREE_TRIG in ``work``)
+    into rows m, sw, tl of s_out and a0_out (−1: that coordinate is not in the model)."""
+    if m >= 0:
+        s_out[m, 0], s_out[m, 1], s_out[m, 2] = work[i, legs.JX], work[i, legs.JY], work[i, legs.JZ]
+        a0_out[m] = work[i, legs.JD]
+    if sw >= 0:
+        for c in range(3):
+            s_out[sw, c] = work[i, legs.SWING_S + c]
+        a0_out[sw] = work[i, legs.SWING_A0]
+    if tl >= 0:
+        for c in range(3):
+            s_out[tl, c] = work[i, legs.TILT_S + c]
+        a0_out[tl] = work[i, legs.TILT_A0]
+
+
+@njit(cache=True, inline="always")
 def basis(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out, s_out, a0_out):
     """:func:`assemble` plus S (rows through v_index) into s_out and a₀ into a0_out; (status, failing leg)."""
     status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.TREE_ACCEL, work)
@@ -146,18 +163,7 @@ def basis(table, x0, x1, x2, v0, v1, v2, q_index, v_index, work, q_out, v_out, s
     a0_out[:] = 0.0
     for i in range(4):
         for k in range(v_index.shape[1]):
-            m, s, t = v_index[i, k], v_index[4 + 2 * i, k], v_index[5 + 2 * i, k]
-            if m >= 0:
-                s_out[m, 0], s_out[m, 1], s_out[m, 2] = work[i, legs.JX], work[i, legs.JY], work[i, legs.JZ]
-                a0_out[m] = work[i, legs.JD]
-            if s >= 0:
-                for c in range(3):
-                    s_out[s, c] = work[i, legs.SWING_S + c]
-                a0_out[s] = work[i, legs.SWING_A0]
-            if t >= 0:
-                for c in range(3):
-                    s_out[t, c] = work[i, legs.TILT_S + c]
-                a0_out[t] = work[i, legs.TILT_A0]
+            _leg_rows(work, i, v_index[i, k], v_index[4 + 2 * i, k], v_index[5 + 2 * i, k], s_out, a0_out)
     for c in range(3):
         for k in range(v_index.shape[1]):
             if v_index[12 + c, k] >= 0:
@@ -180,11 +186,7 @@ def trig_basis(table, x0, x1, x2, v0, v1, v2, index, work, q_out, cs_out, v_out,
         cs_out[sw, 0], cs_out[sw, 1] = work[i, legs.SWING_CS], work[i, legs.SWING_CS + 1]
         cs_out[tl, 0], cs_out[tl, 1] = work[i, legs.TILT_CS], work[i, legs.TILT_CS + 1]
         v_out[m], v_out[sw], v_out[tl] = work[i, legs.QD], work[i, legs.SWING_D], work[i, legs.TILT_D]
-        a0_out[m], a0_out[sw], a0_out[tl] = work[i, legs.JD], work[i, legs.SWING_A0], work[i, legs.TILT_A0]
-        for c in range(3):
-            s_out[m, c] = work[i, legs.JX + c]
-            s_out[sw, c] = work[i, legs.SWING_S + c]
-            s_out[tl, c] = work[i, legs.TILT_S + c]
+        _leg_rows(work, i, m, sw, tl, s_out, a0_out)
     for c in range(3):
         r = index[12 + c, 0]
         q_out[r] = x0 if c == 0 else (x1 if c == 1 else x2)

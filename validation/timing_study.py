@@ -17,7 +17,7 @@ import numpy as np
 
 import r4pin
 from r4pin.capability import STANDARD_GRAVITY
-from r4pin.capability_maps import ARGMIN_TIE
+from r4pin.capability_maps import first_extreme
 from r4pin.timing import adept_cycle, optimal_cycle, paper_cycle, terms_function
 from r4pin.timing.reference import TimeOptimalReference, track
 from r4pin.timing.verification import AT_LIMIT, check_move, scaled_quintic_bound, torque_usage
@@ -108,9 +108,7 @@ def _quintic(models: dict) -> dict:
                            "cycles_per_minute": b.cycles_per_minute, "peak_torque": b.peak_torque,
                            "peak_usage": b.peak_usage}
         singles = [scaled_quintic_bound(model, failed=(k,), split="exact") for k in range(4)]
-        # the worst motor to lose; motors the robot's symmetry makes equal (factors equal up to round-off): the first
-        top = max(b.factor for b in singles)
-        worst = next(k for k in range(4) if singles[k].factor >= top - ARGMIN_TIE * abs(top))
+        worst = first_extreme([b.factor for b in singles], largest=True)  # the worst motor to lose
         b = singles[worst]
         rows["worst single failure"] = {"factor": b.factor, "move_time": b.move_time, "cycle_time": b.cycle_time,
                                         "cycles_per_minute": b.cycles_per_minute, "peak_torque": b.peak_torque,
