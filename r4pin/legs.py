@@ -326,7 +326,7 @@ def arm(table, i, q):
     return lc * table[i, UX], lc * table[i, UY], -table[i, ARM] * math.sin(q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, limit, residual):
     """Least-squares plate position from four joint readings (Gauss–Newton, lower branch).
 

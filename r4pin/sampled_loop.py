@@ -50,13 +50,21 @@ FAIL_SIZE = 7
 
 
 @njit(cache=True)
-def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
+def read_encoders(table, x0, x1, x2, v0, v1, v2, level, noise, step, out, k, work):
     """Row k of ``out`` (N, 4) = the four readings at plate position x: IK(x) [rad], plus
     ``noise[k]`` if ``noise`` has rows, rounded to multiples of ``step`` [rad] if step > 0.
-    Returns (status, failing leg)."""
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.IK, work)
+    The legs are evaluated into ``work`` at ``level``: legs.IK, or legs.VELOCITY at the plate
+    velocity ẋ = (v0, v1, v2) to leave there too what the simplified plant's next RK4 stage
+    evaluates at the same state (the ``ready`` of r4pin.simplified.rk4_steps).
+    Returns (status, failing leg, whether ``work`` holds ``level``'s quantities of four legs all OK): the
+    readings fail only where IK does (a leg that cannot reach x); a serially singular leg is the plant's
+    step to refuse."""
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, level, work)
+    complete = status == legs.OK
+    if status == legs.SERIAL:  # the readings need IK only: whether every leg reaches x
+        status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.IK, work)
     if status != legs.OK:
-        return status, i
+        return status, i, False
     noisy = noise.shape[0] > 0
     for i in range(4):
         a = work[i, legs.Q]
@@ -65,7 +73,7 @@ def read_encoders(table, x0, x1, x2, noise, step, out, k, work):
         if step > 0.0:
             a = step * math.floor(a / step + 0.5)
         out[k, i] = a
-    return legs.OK, -1
+    return legs.OK, -1, complete
 
 
 @njit(cache=True)
@@ -116,15 +124,16 @@ def control(ck, t, q, xd, vd, ad, tw):
 
 
 @njit(cache=True)
-def plant_step(pk, carry, h, substeps, work, rk, tw):
+def plant_step(pk, carry, h, substeps, work, rk, tw, ready):
     """``substeps`` RK4 steps of h [s] of the plant under carry[APPLIED] (``tw``: r4pin.tree_dynamics.new_work
-    for the closed-loop plant); updates carry[X], carry[V].
+    for the closed-loop plant; ``ready``: ``work`` holds the legs at the state (x, ẋ) at level VELOCITY, read by
+    the simplified plant's first stage); updates carry[X], carry[V].
     Returns (status, leg); on failure rk[24:27] holds the position where the evaluation failed."""
     a = APPLIED
     if pk.kind == SIMPLIFIED:
         status, i, x, v = simplified.rk4_steps(pk.table, pk.mtot, pk.itot, carry[0], carry[1], carry[2], carry[3],
                                                carry[4], carry[5], carry[a], carry[a + 1], carry[a + 2],
-                                               carry[a + 3], h, substeps, work, rk)
+                                               carry[a + 3], h, substeps, work, rk, ready)
     else:
         status, i, x, v = tree_dynamics.rk4_steps(pk.table, pk.parameters, pk.index, pk.friction, carry[0],
                                                   carry[1], carry[2], carry[3], carry[4], carry[5], carry[a],
@@ -153,9 +162,12 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
     work = np.empty((4, legs.OUT_COLUMNS))
     rk = np.empty(30)
     tw = tree_dynamics.new_work(max(pk.index.shape[0], ck.model.index.shape[0]))
+    # the simplified plant's first RK4 stage evaluates the legs where the encoders are read: once, for both
+    level = legs.VELOCITY if pk.kind == SIMPLIFIED else legs.IK
     for k in range(start, stop):
         r = k - base
-        status, i = read_encoders(pk.table, carry[0], carry[1], carry[2], noise, step, out_q, r, work)
+        status, i, ready = read_encoders(pk.table, carry[0], carry[1], carry[2], carry[3], carry[4], carry[5], level,
+                                         noise, step, out_q, r, work)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
@@ -170,7 +182,7 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
             return k
         if k == last:
             return k + 1
-        status, i = plant_step(pk, carry, h, substeps, work, rk, tw)
+        status, i = plant_step(pk, carry, h, substeps, work, rk, tw, ready)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = STEP_FAILED, status, i, rk[24], rk[25], rk[26]
             return k + 1

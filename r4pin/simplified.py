@@ -177,10 +177,11 @@ class SimplifiedModel(BuiltinModel):
 
 # ---------------------------------------------------------------- kernels
 @njit(cache=True, inline="always")
-def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
-    """One pass over the legs: (status, leg, JmᵀJm (6), Jmᵀ·J̇m·ẋ (3), Jmᵀ·τ (3)); Jm rows stay in ``work``."""
+def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, ready=False):
+    """One pass over the legs: (status, leg, JmᵀJm (6), Jmᵀ·J̇m·ẋ (3), Jmᵀ·τ (3)); Jm rows stay in ``work``
+    (``ready``: they are there already, at (x, ẋ))."""
     a = b = c = d = e = f = c0 = c1 = c2 = f0 = f1 = f2 = 0.0
-    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.RATES, work)
+    status, i = (legs.OK, -1) if ready else legs.point(table, x0, x1, x2, v0, v1, v2, legs.RATES, work)
     if status != legs.OK:
         return status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
     for i in range(4):
@@ -210,10 +211,10 @@ def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work):
 
 
 @njit(cache=True, inline="always")
-def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work):
-    """(status, leg, ẍ0, ẍ1, ẍ2) of eq. (7)."""
+def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, ready=False):
+    """(status, leg, ẍ0, ẍ1, ẍ2) of eq. (7) (``ready``: as :func:`_sums`)."""
     status, i, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2) = _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3,
-                                                                      work)
+                                                                      work, ready)
     if status != legs.OK:
         return status, i, 0.0, 0.0, 0.0
     ok, m, _ = _sym3.inv_sym3(mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f,
@@ -225,16 +226,18 @@ def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work
 
 
 @njit(cache=True)
-def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk):
+def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk, ready=False):
     """``steps`` RK4 steps of h [s] of eq. (7) under a held τ (r4pin.integrators, ``rk`` its work):
-    (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""
+    (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed.
+    ``ready``: ``work`` holds the legs at (x, ẋ) at level RATES or above (legs.point, OK), the first
+    stage's evaluation: not repeated."""
     rk[0], rk[1], rk[2], rk[3], rk[4], rk[5] = x0, x1, x2, v0, v1, v2
     k = np.empty(6)
-    for _ in range(steps):
+    for step in range(steps):
         for stage in range(4):
             integrators.stage_state(rk, 6, stage, h)
             status, i, a0, a1, a2 = acceleration(table, mtot, itot, rk[24], rk[25], rk[26], rk[27], rk[28], rk[29],
-                                                 t0, t1, t2, t3, work)
+                                                 t0, t1, t2, t3, work, ready and step == 0 and stage == 0)
             if status != legs.OK:
                 return status, i, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
             k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a0, a1, a2

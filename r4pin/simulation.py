@@ -312,7 +312,7 @@ class _Run:
 
     def python(self, controller, advance) -> None:
         carry, n, x, v, tau, q = self.carry, self.n, self.x, self.v, self.tau, self.q
-        table, read, apply, ok = self.encoders.table, sl.read_encoders, sl.apply, legs.OK
+        table, read, apply, ok, ik = self.encoders.table, sl.read_encoders, sl.apply, legs.OK, legs.IK
         step, limit, delay = self.step, self.limit, self.delay
         work = np.empty((N_LEGS, legs.OUT_COLUMNS))
         isfinite, reported = math.isfinite, 0
@@ -321,7 +321,8 @@ class _Run:
             try:
                 for j, t_k in enumerate(times.tolist()):
                     k = a + j
-                    status, leg = read(table, carry[sl.X], carry[sl.X + 1], carry[sl.X + 2], noise, step, q, j, work)
+                    status, leg, _ = read(table, carry[sl.X], carry[sl.X + 1], carry[sl.X + 2], 0.0, 0.0, 0.0, ik,
+                                          noise, step, q, j, work)
                     if status != ok:
                         self.encoders.raise_for(status, carry[sl.X:sl.X + 3], leg)
                     out = _torques(controller(t_k, q[j], TrajectorySample(pos[j], vel[j], acc[j])))

@@ -216,17 +216,54 @@ def test_encoder_readings_are_ik_plus_noise_rounded_to_counts(rng):
     xs = workspace_points(rng, 60)
     table = r4pin.legs.leg_table(P)
     out, work = np.empty((len(xs), 4)), np.empty((4, r4pin.legs.OUT_COLUMNS))
+    ik_level, zero = r4pin.legs.IK, (0.0, 0.0, 0.0)
     for k, x in enumerate(xs):
         q = np.array([ik(P, i, x) for i in range(4)])
         noise = rng.normal(0.0, 1e-4, 4)
         frac = (q + noise) / step - np.floor((q + noise) / step)
         noise += np.where(np.abs(frac - 0.5) < 1e-4, 2e-4 * step, 0.0)  # away from a half count
         row = np.tile(noise, (len(xs), 1))
-        assert read_encoders(table, *x, row, step, out, k, work)[0] == r4pin.legs.OK
+        assert read_encoders(table, *x, *zero, ik_level, row, step, out, k, work)[0] == r4pin.legs.OK
         np.testing.assert_array_equal(out[k], step * np.floor((q + noise) / step + 0.5))
-        assert read_encoders(table, *x, np.empty((0, 4)), 0.0, out, k, work)[0] == r4pin.legs.OK
+        assert read_encoders(table, *x, *zero, ik_level, np.empty((0, 4)), 0.0, out, k, work)[0] == r4pin.legs.OK
         np.testing.assert_allclose(out[k], q, rtol=0, atol=1e-13)
-    assert read_encoders(table, 0.6, 0.0, -0.5, row, step, out, 0, work)[0] == r4pin.legs.UNREACHABLE
+    assert read_encoders(table, 0.6, 0.0, -0.5, *zero, ik_level, row, step, out, 0, work)[0] == r4pin.legs.UNREACHABLE
+
+
+def test_readings_with_the_plant_rates_are_the_same_readings(rng):
+    """Read at level VELOCITY (the simplified plant's first RK4 stage evaluated with the encoders), the
+    readings and their status are those of level IK — a serially singular leg (forearm in line with its
+    arm) included, which the readings do not refuse — and the legs left in ``work`` are what the plant
+    would evaluate (legs.point at RATES: the same code, so the same bits), flagged complete only when
+    every leg passed every check."""
+    from r4pin.sampled_loop import read_encoders
+
+    table = r4pin.legs.leg_table(P)
+    g = r4pin.legs.leg_geometry(P)
+    xs = list(workspace_points(rng, 40))
+    for i in range(4):  # leg i stretched straight: C_i on the line A_i B_i at li + Li from A_i
+        q = 0.3 + 0.1 * i
+        arm = P.arm_length * (np.cos(q) * g.u[i] - np.sin(q) * np.array([0.0, 0.0, 1.0]))
+        xs.append(g.shoulders[i] + arm * (1.0 + P.forearm_length / P.arm_length) - g.plate_offsets[i])
+    out_ik, out_v = np.empty((1, 4)), np.empty((1, 4))
+    w_ik, w_v, rates = (np.full((4, r4pin.legs.OUT_COLUMNS), np.nan) for _ in range(3))
+    statuses = set()
+    for x in xs:
+        v = rng.normal(0.0, 2.0, 3)
+        s_ik, leg_ik, _ = read_encoders(table, *x, 0.0, 0.0, 0.0, r4pin.legs.IK, np.empty((0, 4)), 0.0, out_ik, 0,
+                                        w_ik)
+        s_v, leg_v, complete = read_encoders(table, *x, *v, r4pin.legs.VELOCITY, np.empty((0, 4)), 0.0, out_v, 0,
+                                             w_v)
+        s_rates, _ = r4pin.legs.point(table, *x, *v, r4pin.legs.RATES, rates)
+        statuses.add(s_rates)
+        assert (s_v, leg_v) == (s_ik, leg_ik)
+        assert complete == (s_rates == r4pin.legs.OK)
+        if s_ik == r4pin.legs.OK:
+            np.testing.assert_array_equal(out_v, out_ik)
+        if complete:
+            cols = slice(r4pin.legs.JX, r4pin.legs.JD + 1)
+            np.testing.assert_array_equal(w_v[:, cols], rates[:, cols])
+    assert {r4pin.legs.OK, r4pin.legs.SERIAL} <= statuses
 
 
 # ------------------------------------------------------------------ compiled = Python, same source
