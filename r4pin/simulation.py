@@ -37,6 +37,10 @@ from .trajectories import TrajectorySample
 __all__ = ["simulate", "check_trajectory"]
 
 _PROGRESS_EVERY = 2000  # samples between two progress reports
+#: a run kept in memory of at most this many samples (100 s at 10 kHz) computes its reference once, whole
+#: (80 B a sample), for the pre-run check and the run; a longer or streamed run computes it chunk by chunk,
+#: for each (constant memory)
+WHOLE_REFERENCE_SAMPLES = 1_000_000
 
 
 def simulate(
@@ -152,10 +156,11 @@ def simulate(
     stages = Stages(progress)
     prepare = getattr(controller, "prepare", None)
     if not callable(prepare) or getattr(type(controller), "prepare", None) is Controller.prepare:
-        prepare = None  # the built-in hook does nothing: the reference is computed chunk by chunk
+        prepare = None  # the built-in hook does nothing
+    whole = prepare is not None or _keep_whole(n + 1, options.record_every, out, check_memory)
     if check_memory:
-        _check_resources(n + 1, ts, options.record_every, out, whole_reference=prepare is not None)
-    reference = _Reference(trajectory, ts, n, whole=prepare is not None)
+        _check_resources(n + 1, ts, options.record_every, out, whole_reference=whole)
+    reference = _Reference(trajectory, ts, n, whole=whole)
     controller_params = getattr(controller, "params", None)
     controller_params = controller_params if isinstance(controller_params, R4Params) else None
     stages.stage("check", n + 1)
@@ -206,6 +211,15 @@ def simulate(
         record.discard()
         raise
     return run.finish(metadata)
+
+
+def _keep_whole(samples: int, every: int, out: Path | None, check_memory: bool) -> bool:
+    """Whether to compute the reference once, whole, for the pre-run check and the run, rather than twice
+    chunk by chunk: for a run in memory of at most WHOLE_REFERENCE_SAMPLES samples, when the memory allows."""
+    if out is not None or samples > WHOLE_REFERENCE_SAMPLES:
+        return False
+    available = resources.available_memory() if check_memory else None
+    return available is None or run_cost(samples, every, False, True).memory <= available
 
 
 def _check_resources(samples: int, ts: float, every: int, out: Path | None, whole_reference: bool) -> None:

@@ -67,8 +67,9 @@ def _same(a, b) -> None:
     assert a.saturation_count == b.saturation_count
 
 
-def _run(monkeypatch, chunk, controller=None, **kwargs):
+def _run(monkeypatch, chunk, controller=None, whole=True, **kwargs):
     monkeypatch.setattr(sim, "CHUNK", chunk)
+    monkeypatch.setattr(sim, "WHOLE_REFERENCE_SAMPLES", 10**6 if whole else 0)
     kwargs.setdefault("noise", 1e-5)
     kwargs.setdefault("seed", 3)
     return simulate(PickAndPlace.paper(), controller or DualSpace(P), PLANT, quantization=2**17, **kwargs)
@@ -77,12 +78,14 @@ def _run(monkeypatch, chunk, controller=None, **kwargs):
 # ------------------------------------------------------------------------------------------ chunks
 @pytest.mark.parametrize("python_loop", [False, True], ids=["compiled", "python"])
 def test_chunk_edges_change_no_bit_of_a_run(monkeypatch, python_loop):
-    """The reference, the noise and the record are made chunk by chunk: the run is the one-chunk run, to the bit
-    (noise included: drawn in sequence, the same numbers as one draw)."""
+    """The reference (computed chunk by chunk, for the check and again for the run, or once whole), the noise
+    and the record are made chunk by chunk: the run is the one-chunk run, to the bit (noise included: drawn in
+    sequence, the same numbers as one draw)."""
     make = PythonDual if python_loop else (lambda: DualSpace(P))
     one = _run(monkeypatch, 10**9, make())
     assert len(one) == 5601
     _same(_run(monkeypatch, ODD_CHUNK, make()), one)
+    _same(_run(monkeypatch, ODD_CHUNK, make(), whole=False), one)
 
 
 @pytest.mark.parametrize("every", [1, 7, 5600, 6000])
@@ -157,7 +160,8 @@ def test_the_memory_estimate_bounds_what_a_run_allocates(tmp_path):
             _, peak = tracemalloc.get_traced_memory()
         finally:
             tracemalloc.stop()
-        cost = recording.run_cost(n, 1, streaming=out is not None)
+        # a run in memory this short computes its reference once, whole (simulation.WHOLE_REFERENCE_SAMPLES)
+        cost = recording.run_cost(n, 1, streaming=out is not None, whole_reference=out is None)
         assert peak <= cost.memory, (seconds, out, peak, cost.memory)
         peaks[(seconds, out)] = peak
     assert peaks[(32.0, "stream")] < 1.2 * peaks[(16.0, "stream")]
@@ -187,6 +191,29 @@ def test_a_run_too_large_for_the_memory_is_refused_before_it_starts_with_what_fi
     # nothing is checked when the platform does not say
     monkeypatch.setattr(resources, "available_memory", lambda: None)
     resources.require(10**15, None, "memory", "anything", [])
+
+
+def test_the_reference_is_kept_whole_only_where_it_fits(monkeypatch):
+    """A short run in memory computes its reference once, whole, unless that would not fit where the chunked
+    reference does: then it runs chunk by chunk rather than being refused."""
+    n = 5601
+    chunked, whole = recording.run_cost(n).memory, recording.run_cost(n, whole_reference=True).memory
+    assert whole > chunked
+    made = []
+    real = sim._Reference.__init__
+
+    def spy(self, trajectory, ts, samples, whole):
+        made.append(whole)
+        real(self, trajectory, ts, samples, whole)
+
+    monkeypatch.setattr(sim._Reference, "__init__", spy)
+    for available, kept in ((whole, True), (whole - 1, False), (chunked, False)):
+        monkeypatch.setattr(resources, "available_memory", lambda available=available: available)
+        simulate(PickAndPlace.paper(), DualSpace(P), PLANT)
+        assert made.pop() is kept, available
+    monkeypatch.setattr(resources, "available_memory", lambda: chunked - 1)
+    with pytest.raises(ResourceLimitError):
+        simulate(PickAndPlace.paper(), DualSpace(P), PLANT)
 
 
 def test_a_streamed_run_too_large_for_the_disk_is_refused_before_it_starts(monkeypatch, tmp_path):
