@@ -363,11 +363,14 @@ def _elbows(table, q, out):
 def _forward_batch(table, q, guesses, has_guess, tol, max_iterations, limit, x, residual):
     """legs.forward at every row of q; (first singular index or −1, most iterations)."""
     most = 0
+    work = np.empty((4, legs.FORWARD_COLUMNS))
     for n in range(q.shape[0]):
         status, x0, x1, x2, it = legs.forward(
             table, q[n, 0], q[n, 1], q[n, 2], q[n, 3], guesses[n, 0], guesses[n, 1], guesses[n, 2], has_guess, tol,
-            max_iterations, limit, residual[n])
+            max_iterations, limit, work)
         x[n, 0], x[n, 1], x[n, 2] = x0, x1, x2
+        for i in range(4):
+            residual[n, i] = work[i, legs.RESIDUAL]
         most = max(most, it)
         if status != legs.OK:
             return n, most

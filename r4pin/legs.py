@@ -122,6 +122,11 @@ HEIGHT, TRANSMISSION = 18, 19
 Q_CS, SWING_CS, TILT_CS = 20, 22, 24  # two numbers each: cosine, sine
 OUT_COLUMNS = 26
 
+# ---------------------------------------------------------------- forward()'s work, one row a leg
+# the sphere centre D_i and radius Li, then the residual r_i at the result
+RESIDUAL = 4
+FORWARD_COLUMNS = 5
+
 
 @dataclass(frozen=True)
 class LegGeometry:
@@ -327,7 +332,7 @@ def arm(table, i, q):
 
 
 @njit(cache=True, error_model="numpy")
-def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, limit, residual):
+def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, limit, work):
     """Least-squares plate position from four joint readings (Gauss–Newton, lower branch).
 
     The spheres |x − D_i| = Li, D_i = B_i − rtp·u_i, need not meet (inconsistent
@@ -337,10 +342,10 @@ def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, l
     The normal equations are solved by their adjugate; their
     det/(trace/3)³ ≤ ``limit`` means the forearms do not fix the plate.
 
-    Returns (status OK or PARALLEL, x0, x1, x2, iterations); ``residual`` (4,)
-    receives r_i at the result.
+    Returns (status OK or PARALLEL, x0, x1, x2, iterations); ``work`` (4, FORWARD_COLUMNS) holds
+    the spheres (D_i, Li) in its first four columns, and column RESIDUAL receives r_i at the result.
     """
-    cen = np.empty((4, 4))
+    cen = work
     for i in range(4):
         qi = q0 if i == 0 else (q1 if i == 1 else (q2 if i == 2 else q3))
         bx, by, bz = arm(table, i, qi)
@@ -400,7 +405,7 @@ def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, l
             break
     for i in range(4):
         jx, jy, jz = x0 - cen[i, 0], x1 - cen[i, 1], x2 - cen[i, 2]
-        residual[i] = math.sqrt(jx * jx + jy * jy + jz * jz) - cen[i, 3]
+        work[i, RESIDUAL] = math.sqrt(jx * jx + jy * jy + jz * jz) - cen[i, 3]
     if status == OK and not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2)):
         status = PARALLEL
     return status, x0, x1, x2, iterations

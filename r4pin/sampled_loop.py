@@ -28,7 +28,7 @@ from numba import njit
 
 from . import legs, simplified, tree_dynamics
 from .control import computed_torque, dual_space, joint_pid
-from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REFERENCE
+from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REFERENCE, new_law_work
 from .plant import SIMPLIFIED
 
 __all__ = ["read_encoders", "apply", "run", "CARRY_SIZE", "X", "V", "HELD", "APPLIED", "SATURATED"]
@@ -108,19 +108,21 @@ def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
 
 
 @njit(cache=True)
-def control(ck, t, q, xd, vd, ad, tw):
+def control(ck, t, q, xd, vd, ad, tw, lw):
     """One sample of a built-in law at t [s] (``tw``: r4pin.tree_dynamics.new_work for ComputedTorque on the
-    closed-loop model): (status, leg, side, x_m (3 numbers), Γ (4,))."""
+    closed-loop model; ``lw``: the law's work, r4pin.control.base.new_law_work): (status, leg, side, x_m
+    (3 numbers), Γ (4,), a view of ``lw``)."""
     if ck.kind == DUAL_SPACE:
-        return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad)
+        return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw)
     if ck.kind == JOINT_PID:
-        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad)
+        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw)
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
     m = ck.model
     if ck.kind == CT_SIMPLIFIED:
-        return computed_torque.law_simplified(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.mtot, m.itot)
+        return computed_torque.law_simplified(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.mtot, m.itot,
+                                              lw)
     return computed_torque.law_tree(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.parameters, m.index,
-                                    m.friction, tw)
+                                    m.friction, tw, lw)
 
 
 @njit(cache=True)
@@ -162,6 +164,7 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
     work = np.empty((4, legs.OUT_COLUMNS))
     rk = np.empty(30)
     tw = tree_dynamics.new_work(max(pk.index.shape[0], ck.model.index.shape[0]))
+    lw = new_law_work()
     # the simplified plant's first RK4 stage evaluates the legs where the encoders are read: once, for both
     level = legs.VELOCITY if pk.kind == SIMPLIFIED else legs.IK
     for k in range(start, stop):
@@ -171,7 +174,8 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r], tw)
+        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r], tw,
+                                                       lw)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k

@@ -232,7 +232,7 @@ def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, step
     ``ready``: ``work`` holds the legs at (x, ẋ) at level RATES or above (legs.point, OK), the first
     stage's evaluation: not repeated."""
     rk[0], rk[1], rk[2], rk[3], rk[4], rk[5] = x0, x1, x2, v0, v1, v2
-    k = np.empty(6)
+    k = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the stage's slope (a tuple: nothing allocated)
     for step in range(steps):
         for stage in range(4):
             integrators.stage_state(rk, 6, stage, h)
@@ -240,7 +240,7 @@ def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, step
                                                  t0, t1, t2, t3, work, ready and step == 0 and stage == 0)
             if status != legs.OK:
                 return status, i, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
-            k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a0, a1, a2
+            k = (rk[27], rk[28], rk[29], a0, a1, a2)
             if stage < 3:
                 integrators.record(rk, 6, stage, k)
         integrators.finish(rk, 6, h, k)

@@ -81,7 +81,7 @@ def rk4_steps(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3,
     """``steps`` RK4 steps of h [s] under a held τ (r4pin.integrators, ``rk`` its work of 30; ``tw`` from
     :func:`new_work`): (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""
     rk[0], rk[1], rk[2], rk[3], rk[4], rk[5] = x0, x1, x2, v0, v1, v2
-    k = np.empty(6)
+    k = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the stage's slope (a tuple: nothing allocated)
     for _ in range(steps):
         for stage in range(4):
             integrators.stage_state(rk, 6, stage, h)
@@ -89,7 +89,7 @@ def rk4_steps(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3,
                                                     rk[29], t0, t1, t2, t3, work, tw)
             if status != legs.OK:
                 return status, i, (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
-            k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a_0, a_1, a_2
+            k = (rk[27], rk[28], rk[29], a_0, a_1, a_2)
             if stage < 3:
                 integrators.record(rk, 6, stage, k)
         integrators.finish(rk, 6, h, k)

@@ -53,10 +53,29 @@ MEASURED, REFERENCE = 0, 1
 #: Kinds of compiled law (r4pin.sampled_loop)
 DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
 
+# ---------------------------------------------------------------- a law's work array
+#: Slabs of a law's work array (:func:`new_law_work`, (LAW_SLABS, 4, legs.OUT_COLUMNS), allocated once a
+#: run or a controller, so that a sample allocates nothing): the legs at the reference (legs.point's out),
+#: at the estimate x_m, and of a computed torque's model at x_m; the forward kinematics' work (legs.forward,
+#: its first legs.FORWARD_COLUMNS columns); and slab OWN: Γ in row TAU's first 4 entries, the state a
+#: checked law saves in row SAVED's first state.SIZE.
+REF_LEGS, EST_LEGS, MODEL_LEGS, FK, OWN = 0, 1, 2, 3, 4
+LAW_SLABS = 5
+TAU, SAVED = 0, 1
+assert S.SIZE <= legs.OUT_COLUMNS and legs.FORWARD_COLUMNS <= legs.OUT_COLUMNS
+
+
+@njit(cache=True)
+def new_law_work():
+    """A law's work array (layout above); compiled, so that a compiled run allocates its own."""
+    return np.zeros((LAW_SLABS, 4, legs.OUT_COLUMNS))
+
 
 #: numba types of a C-contiguous float64 vector and of a leg table (r4pin.legs: read-only), as the
 #: checked laws' signatures name them
 VECTOR, TABLE = nbt.float64[::1], nbt.Array(nbt.float64, 2, "C", readonly=True)
+#: and of a law's work array (new_law_work)
+LAW_WORK = nbt.float64[:, :, ::1]
 
 
 def checked_kernel(*model):
@@ -83,11 +102,12 @@ def checked_kernel(*model):
 
 def checked_signature(*model) -> nbt.Type:
     """The numba signature of a checked law (what :meth:`Controller.compute` calls): status (int) of
-    table, gains, state, t, q, x_d, ẋ_d, ẍ_d, then ``model``'s argument types, then Γ out and the failure
-    record; float64 C-contiguous arrays. Explicit, so that numba refuses anything else (TypeError)
-    instead of compiling for it: the arguments a caller gave are converted only then
-    (:meth:`Controller._call`), and a checked call costs no per-array test in Python."""
-    return nbt.int64(TABLE, VECTOR, VECTOR, nbt.float64, VECTOR, VECTOR, VECTOR, VECTOR, *model, VECTOR, VECTOR)
+    table, gains, state, t, q, x_d, ẋ_d, ẍ_d, then ``model``'s argument types, then the law's work array
+    (:func:`new_law_work`), Γ out and the failure record; float64 C-contiguous arrays. Explicit, so that
+    numba refuses anything else (TypeError) instead of compiling for it: the arguments a caller gave are
+    converted only then (:meth:`Controller._call`), and a checked call costs no per-array test in Python."""
+    return nbt.int64(TABLE, VECTOR, VECTOR, nbt.float64, VECTOR, VECTOR, VECTOR, VECTOR, *model, LAW_WORK, VECTOR,
+                     VECTOR)
 
 
 class ControllerKernel(NamedTuple):
@@ -207,6 +227,8 @@ class Controller(ABC):
         self.state[S.LAMBDA] = math.nan
         #: where a checked law that failed leaves its leg, side and x_m (see :func:`failed`)
         self._failure = np.zeros(FAILURE_SIZE)
+        #: the checked laws' work array (new_law_work)
+        self._lw = new_law_work()
 
     def __setattr__(self, name: str, value) -> None:
         # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array); the
@@ -477,11 +499,11 @@ def all_finite(tau):
 
 
 @njit(cache=True)
-def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
+def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk):
     """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).
 
     x_m = FK(q_m) by Gauss–Newton warm-started from the last two estimates in
-    ``st`` (extrapolated linearly), Jm(x_m) into the rows of ``work`` (legs
+    ``st`` (extrapolated linearly; ``fk``: legs.forward's work), Jm(x_m) into the rows of ``work`` (legs
     level RATES: Jm rows, no angle). ``st``'s estimate history is updated on success only.
     """
     held = st[S.HELD]
@@ -491,10 +513,8 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
         g0, g1, g2 = 2.0 * st[e] - st[p], 2.0 * st[e + 1] - st[p + 1], 2.0 * st[e + 2] - st[p + 2]
     else:
         g0, g1, g2 = st[e], st[e + 1], st[e + 2]
-    residual = np.empty(4)
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    status, x0, x1, x2, _ = legs.forward(table, q0, q1, q2, q3, g0, g1, g2, held > 0.0, tol, iterations, limit,
-                                         residual)
+    status, x0, x1, x2, _ = legs.forward(table, q0, q1, q2, q3, g0, g1, g2, held > 0.0, tol, iterations, limit, fk)
     if status != legs.OK:
         return status, -1, x0, x1, x2, zero
     status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.RATES, work)  # Jm rows; q is not needed
@@ -514,8 +534,8 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work):
 @njit(cache=True)
 def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
     """:func:`estimate` with Jm returned: (status, leg, x0, x1, x2, Jm (4, 3), (JmᵀJm)⁻¹)."""
-    work = np.empty((4, legs.OUT_COLUMNS))
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work)
+    work, fk = np.empty((4, legs.OUT_COLUMNS)), np.empty((4, legs.FORWARD_COLUMNS))
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk)
     return status, i, x0, x1, x2, work[:, legs.JX:legs.JZ + 1].copy(), ninv
 
 

@@ -18,11 +18,17 @@ from . import state as S
 from .base import (
     CT_SIMPLIFIED,
     CT_TREE,
+    EST_LEGS,
+    FK,
     FK_ITERATIONS,
     FK_TOLERANCE,
     MEASURED,
+    MODEL_LEGS,
     OUTPUT,
+    OWN,
+    SAVED,
     TABLE,
+    TAU,
     VECTOR,
     Controller,
     bad_input,
@@ -86,7 +92,6 @@ class ComputedTorque(Controller):
         self._model_kernel = kernel() if callable(kernel) and self._terms is not None else None
         # the whole sample in one compiled call when the model is the simplified one (and not overridden)
         self._simplified = isinstance(model, SimplifiedModel) and self._terms is not None
-        self._work = np.empty((4, legs.OUT_COLUMNS))  # Jm(x_m), written by the kernel each sample
         self.reset()
 
     @property
@@ -148,11 +153,11 @@ class ComputedTorque(Controller):
         mk, tau, failure = self._model_kernel, np.empty(4), self._failure
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
             status = self._call(checked_law_tree, (table, gains, self.state, t, q, xd, vd, ad, mk.table,
-                                                   mk.parameters, mk.index, mk.friction, tau, failure))
+                                                   mk.parameters, mk.index, mk.friction, self._lw, tau, failure))
         elif self._simplified:
             m = self.model
             status = self._call(checked_law_simplified, (table, gains, self.state, t, q, xd, vd, ad, m._legs.table,
-                                                         m.mtot, m.itot, tau, failure))
+                                                         m.mtot, m.itot, self._lw, tau, failure))
         else:
             status = self._generic(t, *self._converted(q, xd, vd, ad), gains, tau)
         self._check_status(status, q, xd, vd, ad, tau)
@@ -166,9 +171,9 @@ class ComputedTorque(Controller):
         if bad >= 0:
             return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
         saved = self.state.copy()
-        work = self._work
+        work = self._lw[EST_LEGS]
         status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(self._legs.table, gains, self.state, q, xd, ad,
-                                                                     work)
+                                                                     self._lw)
         if status != legs.OK:
             return failed(failure, status, leg, MEASURED, x0, x1, x2)
         try:
@@ -188,14 +193,15 @@ _DISTRIBUTION = 8
 
 
 @njit(cache=True)
-def command_acceleration(table, gains, st, q, xd, ad, work):
+def command_acceleration(table, gains, st, q, xd, ad, lw):
     """The feedback part of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), commanded ẍ (3), (JmᵀJm)⁻¹).
 
     ẋ_m is the backward difference of the estimates (zero at the first sample);
-    Jm(x_m) goes into ``work``.
+    Jm(x_m) goes into ``lw[EST_LEGS]`` (``lw``: base.new_law_work).
     """
     kp, ki, kd, ts, tol, iterations, limit = gains[0], gains[1], gains[2], gains[3], gains[5], gains[6], gains[7]
-    status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit, work)
+    status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit,
+                                           lw[EST_LEGS], lw[FK])
     zero = (0.0, 0.0, 0.0)
     if status != legs.OK:
         return status, i, x0, x1, x2, zero, zero, ninv
@@ -210,14 +216,16 @@ def command_acceleration(table, gains, st, q, xd, ad, work):
 
 
 @njit(cache=True)
-def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot):
-    """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,))."""
-    tau = np.zeros(4)
-    work = np.empty((4, legs.OUT_COLUMNS))
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, work)
+def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw):
+    """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,)); ``lw``
+    the work array (base.new_law_work; Γ is a view of it)."""
+    tau = lw[OWN, TAU, :4]
+    tau[:] = 0.0
+    work = lw[EST_LEGS]
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
-    model_work = np.empty((4, legs.OUT_COLUMNS))
+    model_work = lw[MODEL_LEGS]
     status, i, (a, b, c, d, e, f), (b0, b1, b2) = simplified.terms(model_table, mtot, itot, x0, x1, x2, v[0], v[1],
                                                                    v[2], model_work)
     if status != legs.OK:
@@ -230,15 +238,17 @@ def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot):
 
 
 @njit(cache=True)
-def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw):
+def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw, lw):
     """One sample on the closed-loop model's generated terms (M, c + g at x_m, friction excluded as in
-    task_space_terms; r4pin.tree_dynamics, ``tw`` its work): (status, leg, side, x_m (3), Γ (4,))."""
-    tau = np.zeros(4)
-    work = np.empty((4, legs.OUT_COLUMNS))
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, work)
+    task_space_terms; r4pin.tree_dynamics, ``tw`` its work): (status, leg, side, x_m (3), Γ (4,)); ``lw`` the
+    work array (base.new_law_work; Γ is a view of it)."""
+    tau = lw[OWN, TAU, :4]
+    tau[:] = 0.0
+    work = lw[EST_LEGS]
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
-    model_work = np.empty((4, legs.OUT_COLUMNS))
+    model_work = lw[MODEL_LEGS]
     status, i = tree_dynamics.terms(model_table, p, index, x0, x1, x2, v[0], v[1], v[2], model_work, tw)
     out = tw[5]
     if status != legs.OK:
@@ -252,23 +262,25 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw
 
 
 @checked_kernel(TABLE, nbt.float64, nbt.float64)
-def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, out, failure):
+def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, lw, out, failure):
     """:func:`law_simplified` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
         return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = st.copy()
-    status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot)
+    saved = lw[OWN, SAVED, :st.shape[0]]
+    saved[:] = st
+    status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw)
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
 
 
 @checked_kernel(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR)
-def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, out, failure):
+def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, lw, out, failure):
     """:func:`law_tree` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
         return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = st.copy()
+    saved = lw[OWN, SAVED, :st.shape[0]]
+    saved[:] = st
     status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction,
-                                                tree_dynamics.new_work(index.shape[0]))
+                                                tree_dynamics.new_work(index.shape[0]), lw)
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

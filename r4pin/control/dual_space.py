@@ -13,10 +13,16 @@ from ..trajectories import TrajectorySample
 from . import state as S
 from .base import (
     DUAL_SPACE,
+    EST_LEGS,
+    FK,
     FK_ITERATIONS,
     FK_TOLERANCE,
     MEASURED,
+    OWN,
+    REF_LEGS,
     REFERENCE,
+    SAVED,
+    TAU,
     Controller,
     bad_input,
     check_gain,
@@ -108,8 +114,8 @@ class DualSpace(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         tau = np.empty(4)
-        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, tau,
-                                          self._failure))
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw,
+                                          tau, self._failure))
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
@@ -141,23 +147,25 @@ _DISTRIBUTION = 10
 
 
 @njit(cache=True)
-def law(table, gains, st, t, q, xd, vd, ad):
+def law(table, gains, st, t, q, xd, vd, ad, lw):
     """One sample of eq. (6) at t [s]: (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
 
     ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
-    (3,) the reference sample. On a status other than OK the state is unchanged.
+    (3,) the reference sample; ``lw`` the work array (base.new_law_work; Γ is a view of it). On a status
+    other than OK the state is unchanged.
     """
     kp, ki, kd, kffc, kffa, ts = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     preload, tol, iterations, limit = gains[6], gains[7], gains[8], gains[9]
-    tau = np.zeros(4)
-    ref = np.empty((4, legs.OUT_COLUMNS))
+    tau = lw[OWN, TAU, :4]
+    tau[:] = 0.0
+    ref = lw[REF_LEGS]
     status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
                            ref)
     if status != legs.OK:
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
-    work = np.empty((4, legs.OUT_COLUMNS))
+    work = lw[EST_LEGS]
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work)
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work, lw[FK])
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
     # Jmᵀ·(q_d − q_m), accumulated leg by leg; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m) (eq. 4)
@@ -179,7 +187,7 @@ def law(table, gains, st, t, q, xd, vd, ad):
 
 
 @checked_kernel()
-def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
+def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
     """:func:`law` as compute() runs it: the status, Γ in ``out`` (4,), where it failed in ``failure``
     (base.failed). A non-finite argument gives status NONFINITE and its index in base.ARGUMENTS as the leg
     (state untouched); a non-finite Γ gives NONFINITE, leg base.OUTPUT, Γ in ``out`` and the state as it
@@ -187,6 +195,7 @@ def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
         return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = st.copy()
-    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad)
+    saved = lw[OWN, SAVED, :st.shape[0]]
+    saved[:] = st
+    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad, lw)
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

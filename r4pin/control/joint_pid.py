@@ -12,7 +12,20 @@ from ..kinematics import inverse_jacobian, pseudo_inverse
 from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
-from .base import JOINT_PID, REFERENCE, Controller, bad_input, check_gain, checked_end, checked_kernel, failed
+from .base import (
+    JOINT_PID,
+    OWN,
+    REF_LEGS,
+    REFERENCE,
+    SAVED,
+    TAU,
+    Controller,
+    bad_input,
+    check_gain,
+    checked_end,
+    checked_kernel,
+    failed,
+)
 
 __all__ = ["JointPID", "joint_gain_factors"]
 
@@ -89,18 +102,20 @@ class JointPID(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         tau = np.empty(4)
-        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, tau,
-                                          self._failure))
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw,
+                                          tau, self._failure))
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
 
 @njit(cache=True)
-def law(table, gains, st, t, q, xd, vd, ad):
-    """One sample of the joint PID at t [s]: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`."""
+def law(table, gains, st, t, q, xd, vd, ad, lw):
+    """One sample of the joint PID at t [s]: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`,
+    ``lw`` the work array (base.new_law_work; Γ is a view of it)."""
     kffa, ts = gains[12], gains[13]
-    tau = np.zeros(4)
-    ref = np.empty((4, legs.OUT_COLUMNS))
+    tau = lw[OWN, TAU, :4]
+    tau[:] = 0.0
+    ref = lw[REF_LEGS]
     status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
                            ref)
     if status != legs.OK:
@@ -123,14 +138,15 @@ def law(table, gains, st, t, q, xd, vd, ad):
 
 
 @checked_kernel()
-def checked_law(table, gains, st, t, q, xd, vd, ad, out, failure):
+def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
     """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law); a leg fails at the
     reference (x_d), the only configuration this law evaluates."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
         return failed(failure, legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
-    saved = st.copy()
-    status, i, tau = law(table, gains, st, t, q, xd, vd, ad)
+    saved = lw[OWN, SAVED, :st.shape[0]]
+    saved[:] = st
+    status, i, tau = law(table, gains, st, t, q, xd, vd, ad, lw)
     return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, saved, out, failure)
 
 
