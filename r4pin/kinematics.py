@@ -317,11 +317,12 @@ def _parallel_measures(jm, limit):
 
 
 @njit(cache=True, inline="always")
-def _reach(table, x0, x1, x2, jacobian, limit, work):
+def _reach(table, x0, x1, x2, v0, v1, v2, level, jacobian, limit, work):
     """Whether the robot reaches plate position x: (status, failing leg, det/(trace/3)³ of JmᵀJm) — IK, and
     with ``jacobian`` Jm with its serial and parallel singularity tests (the test of :func:`pseudo_inverse`;
-    legs level RATES: the tests of level JACOBIAN without computing the angles, which nothing here reads)."""
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.RATES if jacobian else legs.IK, work)
+    legs ``level`` RATES: the tests of level JACOBIAN without computing the angles, which nothing here reads;
+    or VELOCITY at ẋ = v, to leave the joint reference in ``work``)."""
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, level if jacobian else legs.IK, work)
     if status != legs.OK or not jacobian:
         return status, i, 1.0
     a, b, c, d, e, f = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
@@ -333,17 +334,30 @@ def _reach(table, x0, x1, x2, jacobian, limit, work):
 def _workspace(table, x, limit, out):
     work = np.empty((4, legs.OUT_COLUMNS))
     for n in range(x.shape[0]):
-        out[n] = _reach(table, x[n, 0], x[n, 1], x[n, 2], True, limit, work)[0]
+        out[n] = _reach(table, x[n, 0], x[n, 1], x[n, 2], 0.0, 0.0, 0.0, legs.RATES, True, limit, work)[0]
 
 
 @njit(cache=True)
-def first_unreachable(table, x, jacobian, limit):
+def first_unreachable(table, x, jacobian, limit, v, joints):
     """The first of the plate positions x (N, 3) the robot does not reach (:func:`_reach`): (status, its index,
     its failing leg, its det/(trace/3)³), status OK and index −1 when it reaches them all. Nothing of size N is
-    allocated."""
+    allocated.
+
+    With ``joints`` (N, 4, legs.JOINT_COLUMNS) (and ``jacobian``), the legs are evaluated at level VELOCITY at
+    the velocities v (N, 3), and each position's joint reference (q, Jm rows, q̇, J̇m·ẋ: what a law evaluates at
+    x_d) is kept there; with ``joints`` of no rows, v is not read."""
     work = np.empty((4, legs.OUT_COLUMNS))
+    keep = joints.shape[0] > 0 and jacobian
     for n in range(x.shape[0]):
-        status, i, measure = _reach(table, x[n, 0], x[n, 1], x[n, 2], jacobian, limit, work)
+        if keep:
+            status, i, measure = _reach(table, x[n, 0], x[n, 1], x[n, 2], v[n, 0], v[n, 1], v[n, 2], legs.VELOCITY,
+                                        True, limit, work)
+            for j in range(4):
+                for c in range(legs.JOINT_COLUMNS):
+                    joints[n, j, c] = work[j, c]
+        else:
+            status, i, measure = _reach(table, x[n, 0], x[n, 1], x[n, 2], 0.0, 0.0, 0.0, legs.RATES, jacobian, limit,
+                                        work)
         if status != legs.OK:
             return status, n, i, measure
     return legs.OK, -1, -1, 1.0

@@ -121,6 +121,8 @@ SWING_S, TILT_S = 12, 15  # three numbers each
 HEIGHT, TRANSMISSION = 18, 19
 Q_CS, SWING_CS, TILT_CS = 20, 22, 24  # two numbers each: cosine, sine
 OUT_COLUMNS = 26
+#: the first columns, level VELOCITY's quantities (q, the row of Jm, q̇, J̇m·ẋ): a law's joint reference at x_d
+JOINT_COLUMNS = JD + 1
 
 # ---------------------------------------------------------------- forward()'s work, one row a leg
 # the sphere centre D_i and radius Li, then the residual r_i at the result

@@ -10,8 +10,9 @@ keeping every ``record_every``-th sample (k = 0, N, 2N, ...).
 
 :func:`run_cost` says what a run needs: the numbers come from the arrays
 allocated (a record row is :data:`~r4pin.result_stream.ROW_BYTES` = 144 B;
-in memory it is held twice for a moment, when the SimulationResult takes its
-copy) and from measuring one chunk's temporaries (:data:`CHUNK_BYTES`).
+in memory it is counted twice: a run that stops early copies its partial
+record into its SimulationResult, a completed run hands the record over) and
+from measuring one chunk's temporaries (:data:`CHUNK_BYTES`).
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ CHUNK = 20_000
 #: writing the result file (a 4 MB copy block and zlib's buffers), under the 30 MB this gives
 CHUNK_SAMPLE_BYTES = 1500
 CHUNK_BYTES = CHUNK * CHUNK_SAMPLE_BYTES
-#: bytes a sample of a reference kept whole (for a controller's prepare hook): t and three (N, 3) arrays
-WHOLE_REFERENCE_BYTES = 8 + 3 * 24
+#: bytes a sample of a reference kept whole (for a controller's prepare hook, or a short run's check and run):
+#: t and three (N, 3) arrays, and the joint reference (N, 4, legs.JOINT_COLUMNS) the check keeps for a law
+WHOLE_REFERENCE_BYTES = 8 + 3 * 24 + 4 * 6 * 8
 
 
 @dataclass(frozen=True)
@@ -95,8 +97,11 @@ class MemoryRecord:
         from .results import SimulationResult
 
         arrays, self.arrays = self.arrays, None
-        return SimulationResult(saturation_count=saturation_count, metadata=metadata,
-                                **{n: a[:self.rows] for n, a in arrays.items()})
+        # the whole record is handed over as it is; a partial one (a run stopped early) is copied, so that the
+        # result does not hold the whole run's buffers
+        make = SimulationResult.adopting if self.rows == len(arrays["t"]) else SimulationResult
+        return make(saturation_count=saturation_count, metadata=metadata,
+                    **{n: a[:self.rows] for n, a in arrays.items()})
 
     def discard(self) -> None:
         self.arrays = None

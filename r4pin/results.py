@@ -8,6 +8,7 @@ metadata as JSON inside it), written atomically.
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import json
 import math
@@ -35,6 +36,8 @@ FAILURE_MODES = ("free", "stuck")
 
 _FORMAT = FORMAT  # the file's format and columns: r4pin.result_stream, which writes it
 _ARRAYS = COLUMNS
+#: set while SimulationResult.adopting builds a result: its arrays are taken as they are, not copied
+_ADOPTING = contextvars.ContextVar("r4pin_adopting", default=False)
 
 #: Most samples a run may have (10⁹: 28 h at 10 kHz; far beyond any memory) and most RK4 substeps per sample
 MAX_SAMPLES = 1e9
@@ -233,8 +236,10 @@ class SimulationResult:
 
     def __post_init__(self) -> None:
         n = None
+        copy = not _ADOPTING.get()
         for name, width in _ARRAYS.items():
-            arr = np.array(array(getattr(self, name), name, finite=False, error=InvalidParameterError))
+            arr = array(getattr(self, name), name, finite=False, error=InvalidParameterError)
+            arr = np.array(arr) if copy or arr.dtype != np.float64 else arr
             shape = (arr.shape[0],) if arr.ndim >= 1 else ()
             expected = shape if width is None else shape + (width,)
             if arr.ndim == 0 or arr.shape != expected or (n is not None and arr.shape[0] != n):
@@ -246,6 +251,16 @@ class SimulationResult:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "saturation_count",
                            whole(self.saturation_count, "saturation_count", low=0, error=InvalidParameterError))
+
+    @classmethod
+    def adopting(cls, **fields) -> SimulationResult:
+        """The result of arrays nothing else will write to (a run's own record, r4pin.recording), taken as
+        they are and made read-only, not copied: the record is not held twice at the end of a run."""
+        token = _ADOPTING.set(True)
+        try:
+            return cls(**fields)
+        finally:
+            _ADOPTING.reset(token)
 
     @property
     def error(self) -> np.ndarray:

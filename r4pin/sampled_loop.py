@@ -28,7 +28,7 @@ from numba import njit
 
 from . import legs, simplified, tree_dynamics
 from .control import computed_torque, dual_space, joint_pid
-from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REFERENCE, new_law_work
+from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REF_LEGS, REFERENCE, new_law_work
 from .plant import SIMPLIFIED
 
 __all__ = ["read_encoders", "apply", "run", "CARRY_SIZE", "X", "V", "HELD", "APPLIED", "SATURATED"]
@@ -47,6 +47,8 @@ FREE, STUCK_MODE = 1, 2
 READ_FAILED, CONTROL_FAILED, TORQUE_NONFINITE, STEP_FAILED, STATE_NONFINITE = 1, 2, 3, 4, 5
 #: fail = [stage, status, leg, side, x0, x1, x2]
 FAIL_SIZE = 7
+#: the kinds of law that evaluate the controller's legs at the reference (r4pin.control.base)
+JOINT_REFERENCE_LAWS = (DUAL_SPACE, JOINT_PID)
 
 
 @njit(cache=True)
@@ -107,15 +109,23 @@ def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
     return True
 
 
-@njit(cache=True)
-def control(ck, t, q, xd, vd, ad, tw, lw):
+@njit(cache=True, inline="always")
+def control(ck, t, q, xd, vd, ad, joints, r, tw, lw):
     """One sample of a built-in law at t [s] (``tw``: r4pin.tree_dynamics.new_work for ComputedTorque on the
     closed-loop model; ``lw``: the law's work, r4pin.control.base.new_law_work): (status, leg, side, x_m
-    (3 numbers), Γ (4,), a view of ``lw``)."""
+    (3 numbers), Γ (4,), a view of ``lw``). ``joints``: the joint reference at x_d of every sample (the
+    pre-run check's, row r this sample's), read by the laws of JOINT_REFERENCE_LAWS instead of evaluating it;
+    or no rows."""
+    ready = joints.shape[0] > 0 and (ck.kind == DUAL_SPACE or ck.kind == JOINT_PID)
+    if ready:
+        ref = lw[REF_LEGS]
+        for i in range(4):
+            for c in range(legs.JOINT_COLUMNS):
+                ref[i, c] = joints[r, i, c]
     if ck.kind == DUAL_SPACE:
-        return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw)
+        return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw, ready)
     if ck.kind == JOINT_PID:
-        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw)
+        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw, ready)
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
     m = ck.model
     if ck.kind == CT_SIMPLIFIED:
@@ -125,7 +135,7 @@ def control(ck, t, q, xd, vd, ad, tw, lw):
                                     m.friction, tw, lw)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plant_step(pk, carry, h, substeps, work, rk, tw, ready):
     """``substeps`` RK4 steps of h [s] of the plant under carry[APPLIED] (``tw``: r4pin.tree_dynamics.new_work
     for the closed-loop plant; ``ready``: ``work`` holds the legs at the state (x, ẋ) at level VELOCITY, read by
@@ -149,14 +159,15 @@ def plant_step(pk, carry, h, substeps, work, rk, tw, ready):
 
 
 @njit(cache=True)
-def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, substeps, start, stop, last,
-        base, carry, out_x, out_v, out_tau, out_q, fail):
+def run(ck, pk, times, ref_pos, ref_vel, ref_acc, ref_joints, noise, step, limit, delay, h, substeps, start, stop,
+        last, base, carry, out_x, out_v, out_tau, out_q, fail):
     """Samples start … stop − 1 of a run whose last sample is ``last``, all four steps compiled.
 
     ``ck``, ``pk``: the controller's and the plant's kernels (r4pin.control.base.ControllerKernel,
     r4pin.plant.PlantKernel). Every per-sample array holds the samples from ``base`` on (row k − base
     is sample k: the whole run with base 0, or one chunk of it): the sample instants ``times`` [s],
-    the references (·, 3), ``noise`` (·, 4) or (0, 4), and the record out_* (·, 3 or 4). ``step``:
+    the references (·, 3), the joint reference the pre-run check kept (·, 4, legs.JOINT_COLUMNS) or no
+    rows (see :func:`control`), ``noise`` (·, 4) or (0, 4), and the record out_* (·, 3 or 4). ``step``:
     the encoder count [rad] (0: ideal); ``carry``: the state between samples (layout above). Returns
     the next sample to run; if it is below ``stop`` and ``fail[0]`` is set, the run stopped there
     (fail = [stage, status, leg, side, x0, x1, x2]).
@@ -174,8 +185,8 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, noise, step, limit, delay, h, 
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r], tw,
-                                                       lw)
+        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r],
+                                                       ref_joints, r, tw, lw)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k

@@ -37,10 +37,11 @@ from .trajectories import TrajectorySample
 __all__ = ["simulate", "check_trajectory"]
 
 _PROGRESS_EVERY = 2000  # samples between two progress reports
-#: a run kept in memory of at most this many samples (100 s at 10 kHz) computes its reference once, whole
-#: (80 B a sample), for the pre-run check and the run; a longer or streamed run computes it chunk by chunk,
-#: for each (constant memory)
-WHOLE_REFERENCE_SAMPLES = 1_000_000
+#: a run kept in memory of at most this many samples (50 s at 10 kHz) computes its reference once, whole
+#: (recording.WHOLE_REFERENCE_BYTES a sample, with the joint reference the check keeps for a compiled law),
+#: for the pre-run check and the run; a longer or streamed run computes it chunk by chunk, for each
+#: (constant memory)
+WHOLE_REFERENCE_SAMPLES = 500_000
 
 
 def simulate(
@@ -106,7 +107,7 @@ def simulate(
             record, 144 B a kept sample, then the result file beside it) and
             return the path of the result file (a normal result file:
             ``SimulationResult.load(path)``). None: keep it in memory (144 B a
-            kept sample, held twice for a moment at the end).
+            kept sample; a run that stops early copies it into its partial result).
         check_memory: refuse, before anything runs, a run that needs more
             memory (or, streaming, disk) than is available.
         progress: called with the number of samples done since its last call.
@@ -163,16 +164,23 @@ def simulate(
     reference = _Reference(trajectory, ts, n, whole=whole)
     controller_params = getattr(controller, "params", None)
     controller_params = controller_params if isinstance(controller_params, R4Params) else None
+    make_ck, make_pk = getattr(controller, "kernel", None), getattr(plant, "kernel", None)
+    # the check evaluates the controller's legs at x_d: kept for a compiled law that would evaluate them again
+    joints = None
+    if whole and controller_params is not None and _reads_joint_reference(make_ck, make_pk):
+        joints = np.empty((n + 1, N_LEGS, legs.JOINT_COLUMNS))
     stages.stage("check", n + 1)
     for a, b in reference.chunks():
-        times, ref_pos = reference.get(a, b)[:2]
+        times, ref_pos, ref_vel = reference.get(a, b)[:3]
+        keep = {} if joints is None else {"velocities": ref_vel, "joints": joints[a:b]}
         if controller_params is not None and controller_params == plant.params:  # one robot: check it once
             check_trajectory(ref_pos, times, plant.params, "for the plant and the controller's robot (the same)",
-                             first_sample=a)
+                             first_sample=a, **keep)
         else:
             check_trajectory(ref_pos, times, plant.params, "for the plant", jacobian=False, first_sample=a)
             if controller_params is not None:
-                check_trajectory(ref_pos, times, controller_params, "for the controller's robot", first_sample=a)
+                check_trajectory(ref_pos, times, controller_params, "for the controller's robot", first_sample=a,
+                                 **keep)
         stages(b - a)
     metadata = SimulationMetadata(
         trajectory=_describe(trajectory), controller=_describe(controller),
@@ -180,7 +188,7 @@ def simulate(
         plant=_describe(plant), plant_params=plant.params, controller_params=controller_params, options=options)
 
     record = MemoryRecord((n // options.record_every) + 1) if out is None else StreamRecord(out)
-    run = _Run(n, reference, options, float(plant.params.torque_limit), Legs(plant.params), record, stages)
+    run = _Run(n, reference, options, float(plant.params.torque_limit), Legs(plant.params), record, stages, joints)
     run.carry[sl.X:sl.X + 3] = reference.get(0, 1)[1][0]  # the plate starts at rest on the reference
     if options.failure is not None:
         f = options.failure
@@ -190,7 +198,6 @@ def simulate(
     if prepare is not None:  # the optional hook: reference-side precomputation, vectorised
         prepare(reference.times, TrajectorySample(*reference.whole))
     h = ts / options.substeps
-    make_ck, make_pk = getattr(controller, "kernel", None), getattr(plant, "kernel", None)
     ck = make_ck() if callable(make_ck) else None
     pk = make_pk() if ck is not None and callable(make_pk) else None
     stages.stage("run", n + 1)
@@ -211,6 +218,13 @@ def simulate(
         record.discard()
         raise
     return run.finish(metadata)
+
+
+def _reads_joint_reference(make_ck, make_pk) -> bool:
+    """Whether the run is to be compiled with a law that evaluates the controller's legs at the reference
+    (DualSpace, CartesianPID, JointPID): the pre-run check then keeps what it evaluates there, for the law."""
+    ck = make_ck() if callable(make_ck) else None
+    return ck is not None and ck.kind in sl.JOINT_REFERENCE_LAWS and callable(make_pk) and make_pk() is not None
 
 
 def _keep_whole(samples: int, every: int, out: Path | None, check_memory: bool) -> bool:
@@ -240,9 +254,12 @@ class _Reference:
     def __init__(self, trajectory, ts: float, n: int, whole: bool):
         self.trajectory, self.ts, self.n = trajectory, ts, n
         self.times = self.whole = None
-        if whole:
+        if whole:  # sampled chunk by chunk all the same: the same numbers, and the temporaries stay small
             self.times = np.arange(n + 1) * ts
-            self.whole = tuple(np.ascontiguousarray(a, dtype=float) for a in trajectory.sample(self.times))
+            self.whole = tuple(np.empty((n + 1, 3)) for _ in range(3))
+            for a, b in self.chunks():
+                for kept, part in zip(self.whole, trajectory.sample(np.arange(a, b) * ts), strict=True):
+                    kept[a:b] = part
 
     def chunks(self):
         for a in range(0, self.n + 1, CHUNK):
@@ -262,8 +279,9 @@ class _Run:
     finished chunk handed to the record."""
 
     def __init__(self, n: int, reference: _Reference, options: SimulationOptions, limit: float, encoders: Legs,
-                 record, stages: Stages):
+                 record, stages: Stages, joints: np.ndarray | None):
         self.n, self.reference, self.limit, self.encoders, self.record = n, reference, limit, encoders, record
+        self.joints = joints  # the joint reference of every sample (the pre-run check's), or None
         self.stages, self.every = stages, options.record_every
         self.step = 2.0 * math.pi / options.quantization if options.quantization else 0.0
         self.delay, self.substeps = bool(options.delay), int(options.substeps)
@@ -295,10 +313,11 @@ class _Run:
         fail = np.zeros(sl.FAIL_SIZE)
         for a, b in self.reference.chunks():
             times, pos, vel, acc, noise = self._chunk(a, b)
+            joints = _NO_JOINTS if self.joints is None else self.joints[a:b]
             k = a
             while k < b:
                 stop = min(k + _PROGRESS_EVERY, b)
-                nxt = sl.run(ck, pk, times, pos, vel, acc, noise, self.step, self.limit, self.delay, h,
+                nxt = sl.run(ck, pk, times, pos, vel, acc, joints, noise, self.step, self.limit, self.delay, h,
                              self.substeps, k, stop, self.n, a, self.carry, self.x, self.v, self.tau, self.q, fail)
                 self.done = nxt
                 self.stages(nxt - k)
@@ -361,10 +380,11 @@ class _Run:
 
 
 _NO_NOISE = np.empty((0, N_LEGS))
+_NO_JOINTS = np.empty((0, N_LEGS, legs.JOINT_COLUMNS))
 
 
 def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian: bool = True,
-                     first_sample: int = 0) -> None:
+                     first_sample: int = 0, velocities=None, joints=None) -> None:
     """Refuse a reference that ``params``' robot cannot follow, naming the first bad sample.
 
     Vectorised IK (and, with ``jacobian``, the inverse Jacobian with its
@@ -375,13 +395,17 @@ def check_trajectory(positions, times, params: R4Params, who: str = "", jacobian
         positions: (N, 3) reference positions [m]; times: (N,) their instants [s].
         params: the robot; who: a few words saying whose robot it is.
         first_sample: the run's sample number of ``positions[0]`` (for the message).
+        velocities, joints: (N, 3) ẋ_d [m/s] and (N, 4, legs.JOINT_COLUMNS) float64 C-contiguous: keep each
+            sample's joint reference there (``jacobian`` only; r4pin.kinematics.first_unreachable).
 
     Raises:
         UnreachableError, SingularityError.
     """
     positions = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
     robot = Legs(params)
-    status, k, leg, measure = first_unreachable(robot.table, positions, jacobian, INVERSE_LIMIT)
+    if joints is None:
+        velocities, joints = positions, _NO_JOINTS
+    status, k, leg, measure = first_unreachable(robot.table, positions, jacobian, INVERSE_LIMIT, velocities, joints)
     if status == legs.OK:
         return
     try:

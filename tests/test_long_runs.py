@@ -131,6 +131,34 @@ def test_a_streamed_run_that_stops_early_leaves_its_partial_result_in_the_file(m
     assert part.metadata.status == memory.value.result.metadata.status and not part.completed
 
 
+def test_a_result_in_memory_owns_its_arrays_once(monkeypatch):
+    """A completed run's record becomes its result's arrays (read-only, not copied: the record is not held twice);
+    a run stopped early copies its part, so that the partial result does not keep the whole run's buffers
+    alive. A user's arrays are still copied."""
+    records = []
+    real = recording.MemoryRecord.__init__
+
+    def spy(self, rows):
+        real(self, rows)
+        records.append(dict(self.arrays))
+
+    monkeypatch.setattr(recording.MemoryRecord, "__init__", spy)
+    done = simulate(PickAndPlace.paper(), DualSpace(P), PLANT, duration=0.2)
+    for name in COLUMNS:
+        a = getattr(done, name)
+        assert not a.flags.writeable and np.shares_memory(a, records[-1][name]), name
+    with pytest.raises(SimulationDivergedError) as info:
+        simulate(PickAndPlace.paper(), Push(P), PLANT, duration=0.2)
+    part = info.value.result
+    assert 0 < len(part) < 2001
+    for name in COLUMNS:
+        a = getattr(part, name)
+        assert not a.flags.writeable and not np.shares_memory(a, records[-1][name]), name
+    mine = {name: np.array(getattr(done, name)) for name in COLUMNS}
+    again = SimulationResult(saturation_count=0, metadata=done.metadata, **mine)
+    assert not any(np.shares_memory(getattr(again, name), mine[name]) for name in COLUMNS)
+
+
 def test_a_streamed_run_whose_controller_raises_writes_nothing(monkeypatch, tmp_path):
     class Broken(Controller):
         def compute(self, t, q_measured, reference):
@@ -165,7 +193,8 @@ def test_the_memory_estimate_bounds_what_a_run_allocates(tmp_path):
         assert peak <= cost.memory, (seconds, out, peak, cost.memory)
         peaks[(seconds, out)] = peak
     assert peaks[(32.0, "stream")] < 1.2 * peaks[(16.0, "stream")]
-    assert peaks[(4.0, None)] > 2 * 40001 * 144 * 0.9  # the whole record, held twice at the end, is in it
+    # the whole record and the whole reference (with its joint reference) are in it
+    assert peaks[(4.0, None)] > 40001 * (144 + recording.WHOLE_REFERENCE_BYTES) * 0.9
 
 
 def test_a_run_too_large_for_the_memory_is_refused_before_it_starts_with_what_fits(monkeypatch):
@@ -191,6 +220,35 @@ def test_a_run_too_large_for_the_memory_is_refused_before_it_starts_with_what_fi
     # nothing is checked when the platform does not say
     monkeypatch.setattr(resources, "available_memory", lambda: None)
     resources.require(10**15, None, "memory", "anything", [])
+
+
+@pytest.mark.parametrize("make", [
+    lambda p: DualSpace(p), lambda p: r4pin.CartesianPID(p), lambda p: r4pin.JointPID(p),
+], ids=["dual", "pid", "joint-pid"])
+@pytest.mark.parametrize("own_robot", [False, True], ids=["same-robot", "controller-robot"])
+def test_the_joint_reference_the_check_keeps_changes_no_bit(monkeypatch, make, own_robot):
+    """A law that evaluates its legs at x_d reads what the pre-run check evaluated there instead (the same
+    kernel at the same numbers): the run is the one where the law evaluates them itself, to the bit — with the
+    controller on the plant's robot or on a nominal one of its own (the plant with leg errors)."""
+    plant = PLANT
+    if own_robot:
+        plant = SimplifiedModel(P.replace(leg_arm_length_errors=(1e-3, 0.0, -1e-3, 0.0)), itot=0.012)
+    kept = []
+    real = sim._Run.__init__
+
+    def spy(self, *args):
+        real(self, *args)
+        kept.append(self.joints is not None)
+
+    monkeypatch.setattr(sim._Run, "__init__", spy)
+    runs = []
+    for keep in (True, False):
+        if not keep:
+            monkeypatch.setattr(sim, "_reads_joint_reference", lambda make_ck, make_pk: False)
+        runs.append(simulate(PickAndPlace.paper(), make(P), plant, quantization=2**17, noise=1e-5, seed=3,
+                             duration=0.3))
+    assert kept == [True, False]
+    _same(*runs)
 
 
 def test_the_reference_is_kept_whole_only_where_it_fits(monkeypatch):

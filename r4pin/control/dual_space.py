@@ -147,20 +147,21 @@ _DISTRIBUTION = 10
 
 
 @njit(cache=True)
-def law(table, gains, st, t, q, xd, vd, ad, lw):
+def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
     """One sample of eq. (6) at t [s]: (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
 
     ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
-    (3,) the reference sample; ``lw`` the work array (base.new_law_work; Γ is a view of it). On a status
-    other than OK the state is unchanged.
+    (3,) the reference sample; ``lw`` the work array (base.new_law_work; Γ is a view of it), ``ready``: its
+    REF_LEGS slab holds the joint reference at x_d already (legs.JOINT_COLUMNS of level VELOCITY, all legs
+    OK). On a status other than OK the state is unchanged.
     """
     kp, ki, kd, kffc, kffa, ts = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     preload, tol, iterations, limit = gains[6], gains[7], gains[8], gains[9]
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     ref = lw[REF_LEGS]
-    status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
-                           ref)
+    status, i = (legs.OK, -1) if ready else legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2],
+                                                       legs.VELOCITY if kffa != 0.0 else legs.IK, ref)
     if status != legs.OK:
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
     work = lw[EST_LEGS]
@@ -197,5 +198,5 @@ def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
         return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     saved = lw[OWN, SAVED, :st.shape[0]]
     saved[:] = st
-    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad, lw)
+    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
     return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)

@@ -109,15 +109,15 @@ class JointPID(Controller):
 
 
 @njit(cache=True)
-def law(table, gains, st, t, q, xd, vd, ad, lw):
+def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
     """One sample of the joint PID at t [s]: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`,
-    ``lw`` the work array (base.new_law_work; Γ is a view of it)."""
+    ``lw`` the work array (base.new_law_work; Γ is a view of it), ``ready`` as r4pin.control.dual_space.law's."""
     kffa, ts = gains[12], gains[13]
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     ref = lw[REF_LEGS]
-    status, i = legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2], legs.VELOCITY if kffa != 0.0 else legs.IK,
-                           ref)
+    status, i = (legs.OK, -1) if ready else legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2],
+                                                       legs.VELOCITY if kffa != 0.0 else legs.IK, ref)
     if status != legs.OK:
         return status, i, tau
     derivative = st[S.HAS_PREV_ERROR] != 0.0
@@ -146,7 +146,7 @@ def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
         return failed(failure, legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
     saved = lw[OWN, SAVED, :st.shape[0]]
     saved[:] = st
-    status, i, tau = law(table, gains, st, t, q, xd, vd, ad, lw)
+    status, i, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
     return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, saved, out, failure)
 
 
