@@ -99,7 +99,7 @@ class MemoryRecord:
         arrays, self.arrays = self.arrays, None
         # the whole record is handed over as it is; a partial one (a run stopped early) is copied, so that the
         # result does not hold the whole run's buffers
-        make = SimulationResult.adopting if self.rows == len(arrays["t"]) else SimulationResult
+        make = SimulationResult._adopting if self.rows == len(arrays["t"]) else SimulationResult
         return make(saturation_count=saturation_count, metadata=metadata,
                     **{n: a[:self.rows] for n, a in arrays.items()})
 

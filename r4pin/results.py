@@ -36,7 +36,7 @@ FAILURE_MODES = ("free", "stuck")
 
 _FORMAT = FORMAT  # the file's format and columns: r4pin.result_stream, which writes it
 _ARRAYS = COLUMNS
-#: set while SimulationResult.adopting builds a result: its arrays are taken as they are, not copied
+#: set while SimulationResult._adopting builds a result: its arrays are taken as they are, not copied
 _ADOPTING = contextvars.ContextVar("r4pin_adopting", default=False)
 
 #: Most samples a run may have (10⁹: 28 h at 10 kHz; far beyond any memory) and most RK4 substeps per sample
@@ -253,7 +253,7 @@ class SimulationResult:
                            whole(self.saturation_count, "saturation_count", low=0, error=InvalidParameterError))
 
     @classmethod
-    def adopting(cls, **fields) -> SimulationResult:
+    def _adopting(cls, **fields) -> SimulationResult:
         """The result of arrays nothing else will write to (a run's own record, r4pin.recording), taken as
         they are and made read-only, not copied: the record is not held twice at the end of a run."""
         token = _ADOPTING.set(True)

@@ -115,8 +115,9 @@ def control(ck, t, q, xd, vd, ad, joints, r, tw, lw):
     closed-loop model; ``lw``: the law's work, r4pin.control.base.new_law_work): (status, leg, side, x_m
     (3 numbers), Γ (4,), a view of ``lw``). ``joints``: the joint reference at x_d of every sample (the
     pre-run check's, row r this sample's), read by the laws of JOINT_REFERENCE_LAWS instead of evaluating it;
-    or no rows."""
-    ready = joints.shape[0] > 0 and (ck.kind == DUAL_SPACE or ck.kind == JOINT_PID)
+    or no rows. Inlined into :func:`run` (as :func:`plant_step`): the call, its kernels' arrays passed one by
+    one, cost 0.14 µs a sample."""
+    ready = joints.shape[0] > 0 and ck.kind in JOINT_REFERENCE_LAWS
     if ready:
         ref = lw[REF_LEGS]
         for i in range(4):
