@@ -339,8 +339,9 @@ class ClosedLoopModel(LoopClosedTree):
         if x.ndim > 1:
             parts = [self.task_space_terms(a, b) for a, b in zip(x.reshape(-1, 3), xdot.reshape(-1, 3), strict=True)]
             lead = x.shape[:-1]
-            return TaskSpaceTerms(*(np.array([getattr(p, f) for p in parts]).reshape(lead + getattr(parts[0], f).shape)
-                                    for f in ("mass", "bias", "gravity", "jm")))
+            shapes = {"mass": (3, 3), "bias": (3,), "gravity": (3,), "jm": (N_LEGS, 3)}  # an empty batch has none
+            return TaskSpaceTerms(*(np.array([getattr(p, f) for p in parts], dtype=float).reshape(lead + shape)
+                                    for f, shape in shapes.items()))
         nv = self.model.nv
         q, v, s, a0 = np.empty(nv), np.empty(nv), np.empty((nv, 3)), np.empty(nv)
         self._assembly.basis_into(x, xdot, q, v, s, a0)

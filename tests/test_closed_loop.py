@@ -322,6 +322,12 @@ def test_batches(full, rng):
     np.testing.assert_allclose(a.reshape(6, 3)[4], full.forward_dynamics(x[4], xd[4], tau[4]), atol=0)
     assert full.mass_matrix(x).shape == (6, 3, 3)
     assert full.inverse_dynamics(x, xd, np.zeros((6, 3))).shape == (6, 4)
+    # an empty batch (hypothesis found it raising IndexError): empty results of the right shapes
+    none = np.empty((0, 3))
+    assert full.mass_matrix(none).shape == (0, 3, 3)
+    terms = full.task_space_terms(none, none)
+    shapes = [getattr(terms, f).shape for f in ("mass", "bias", "gravity", "jm")]
+    assert shapes == [(0, 3, 3), (0, 3), (0, 3), (0, 4, 3)]
 
 
 class SpecFullModel:
