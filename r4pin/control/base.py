@@ -58,11 +58,14 @@ DUAL_SPACE, JOINT_PID, CT_SIMPLIFIED, CT_TREE = 1, 2, 3, 4
 #: run or a controller, so that a sample allocates nothing): the legs at the reference (legs.point's out),
 #: at the estimate x_m, and of a computed torque's model at x_m; the forward kinematics' work (legs.forward,
 #: its first legs.FORWARD_COLUMNS columns); and slab OWN: Γ in row TAU's first 4 entries, the state a
-#: checked law saves in row SAVED's first state.SIZE.
+#: checked law saves in row SAVED's first state.SIZE, a checked law's failure record in row FAILED's first
+#: FAILURE_SIZE (see :func:`failed`).
 REF_LEGS, EST_LEGS, MODEL_LEGS, FK, OWN = 0, 1, 2, 3, 4
 LAW_SLABS = 5
-TAU, SAVED = 0, 1
-assert S.SIZE <= legs.OUT_COLUMNS and legs.FORWARD_COLUMNS <= legs.OUT_COLUMNS
+TAU, SAVED, FAILED = 0, 1, 2
+#: A checked law's failure record: leg (or argument index), side (MEASURED, REFERENCE), x_m (3)
+FAILURE_SIZE = 5
+assert S.SIZE <= legs.OUT_COLUMNS and legs.FORWARD_COLUMNS <= legs.OUT_COLUMNS and FAILURE_SIZE <= legs.OUT_COLUMNS
 
 
 @njit(cache=True)
@@ -103,11 +106,11 @@ def checked_kernel(*model):
 def checked_signature(*model) -> nbt.Type:
     """The numba signature of a checked law (what :meth:`Controller.compute` calls): status (int) of
     table, gains, state, t, q, x_d, ẋ_d, ẍ_d, then ``model``'s argument types, then the law's work array
-    (:func:`new_law_work`), Γ out and the failure record; float64 C-contiguous arrays. Explicit, so that
-    numba refuses anything else (TypeError) instead of compiling for it: the arguments a caller gave are
-    converted only then (:meth:`Controller._call`), and a checked call costs no per-array test in Python."""
-    return nbt.int64(TABLE, VECTOR, VECTOR, nbt.float64, VECTOR, VECTOR, VECTOR, VECTOR, *model, LAW_WORK, VECTOR,
-                     VECTOR)
+    (:func:`new_law_work`: Γ and the failure record come back in it); float64 C-contiguous arrays. Explicit,
+    so that numba refuses anything else (TypeError) instead of compiling for it: the arguments a caller gave
+    are converted only then (:meth:`Controller._call`), and a checked call costs no per-array test in Python
+    (every array argument costs the dispatcher about 0.05 µs: hence one work array for Γ and the record)."""
+    return nbt.int64(TABLE, VECTOR, VECTOR, nbt.float64, VECTOR, VECTOR, VECTOR, VECTOR, *model, LAW_WORK)
 
 
 class ControllerKernel(NamedTuple):
@@ -225,10 +228,10 @@ class Controller(ABC):
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
         self.state[S.LAMBDA] = math.nan
-        #: where a checked law that failed leaves its leg, side and x_m (see :func:`failed`)
-        self._failure = np.zeros(FAILURE_SIZE)
-        #: the checked laws' work array (new_law_work)
+        #: the checked laws' work array (new_law_work): Γ comes back in it (:meth:`_torque`), and
         self._lw = new_law_work()
+        #: where a checked law that failed leaves its leg, side and x_m (see :func:`failed`)
+        self._failure = self._lw[OWN, FAILED, :FAILURE_SIZE]
 
     def __setattr__(self, name: str, value) -> None:
         # Any assignment (a gain, the strategy, the limits) drops the cached law gains (see law_array); the
@@ -409,6 +412,10 @@ class Controller(ABC):
             # dispatcher raises TypeError for no matching signature, ValueError for what it cannot type)
             return kernel(*args[:4], *self._converted(*args[4:8]), *args[8:])
 
+    def _torque(self) -> np.ndarray:
+        """Γ as the last checked law left it in the work array (a copy, the caller's)."""
+        return self._lw[OWN, TAU, :N_LEGS].copy()
+
     def _check_status(self, status: int, q, xd, vd, ad, tau) -> None:
         """Raise the typed error of a checked law's status (nothing for OK), from what it left in
         ``_failure``."""
@@ -437,8 +444,6 @@ class Controller(ABC):
 
 
 # ---------------------------------------------------------------- kernels
-#: A checked law's failure record: leg (or argument index), side (MEASURED, REFERENCE), x_m (3)
-FAILURE_SIZE = 5
 
 
 @njit(cache=True, inline="always")
@@ -451,15 +456,21 @@ def failed(failure, status, leg, side, x0, x1, x2):
 
 
 @njit(cache=True, inline="always")
-def checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure):
-    """The end of a checked law (see r4pin.control.dual_space.checked_law): Γ into ``out``, a non-finite
-    Γ refused (status NONFINITE, leg OUTPUT) with the state restored to ``saved``, the status returned and
-    where it failed recorded."""
-    out[:] = tau
+def save_state(st, lw):
+    """The start of a checked law: the state ``st`` saved in the work array ``lw`` (:func:`new_law_work`)."""
+    saved = lw[OWN, SAVED, :st.shape[0]]
+    saved[:] = st
+
+
+@njit(cache=True, inline="always")
+def checked_end(status, i, side, x0, x1, x2, tau, st, lw):
+    """The end of a checked law (see r4pin.control.dual_space.checked_law): Γ (``tau``: the law's, a view of
+    the work array ``lw``) left there, a non-finite Γ refused (status NONFINITE, leg OUTPUT) with the state
+    restored to the one :func:`save_state` saved, the status returned and where it failed recorded in ``lw``."""
     if status == legs.OK and not all_finite(tau):
-        st[:] = saved
+        st[:] = lw[OWN, SAVED, :st.shape[0]]
         status, i = legs.NONFINITE, OUTPUT
-    return failed(failure, status, i, side, x0, x1, x2)
+    return failed(lw[OWN, FAILED], status, i, side, x0, x1, x2)
 
 
 @njit(cache=True)

@@ -19,6 +19,7 @@ from .base import (
     CT_SIMPLIFIED,
     CT_TREE,
     EST_LEGS,
+    FAILED,
     FK,
     FK_ITERATIONS,
     FK_TOLERANCE,
@@ -26,7 +27,6 @@ from .base import (
     MODEL_LEGS,
     OUTPUT,
     OWN,
-    SAVED,
     TABLE,
     TAU,
     VECTOR,
@@ -39,6 +39,7 @@ from .base import (
     estimate,
     failed,
     pid,
+    save_state,
 )
 
 __all__ = ["ComputedTorque"]
@@ -150,15 +151,18 @@ class ComputedTorque(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         table, gains = self._legs.table, self.law_array()
-        mk, tau, failure = self._model_kernel, np.empty(4), self._failure
+        mk = self._model_kernel
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
             status = self._call(checked_law_tree, (table, gains, self.state, t, q, xd, vd, ad, mk.table,
-                                                   mk.parameters, mk.index, mk.friction, self._lw, tau, failure))
+                                                   mk.parameters, mk.index, mk.friction, self._lw))
+            tau = self._torque()
         elif self._simplified:
             m = self.model
             status = self._call(checked_law_simplified, (table, gains, self.state, t, q, xd, vd, ad, m._legs.table,
-                                                         m.mtot, m.itot, self._lw, tau, failure))
+                                                         m.mtot, m.itot, self._lw))
+            tau = self._torque()
         else:
+            tau = np.empty(4)
             status = self._generic(t, *self._converted(q, xd, vd, ad), gains, tau)
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
@@ -262,25 +266,23 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw
 
 
 @checked_kernel(TABLE, nbt.float64, nbt.float64)
-def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, lw, out, failure):
+def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot, itot, lw):
     """:func:`law_simplified` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = lw[OWN, SAVED, :st.shape[0]]
-    saved[:] = st
+        return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
+    save_state(st, lw)
     status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
+    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)
 
 
 @checked_kernel(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR)
-def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, lw, out, failure):
+def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, friction, lw):
     """:func:`law_tree` as compute() runs it (see r4pin.control.dual_space.checked_law)."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = lw[OWN, SAVED, :st.shape[0]]
-    saved[:] = st
+        return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
+    save_state(st, lw)
     status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction,
                                                 tree_dynamics.new_work(index.shape[0]), lw)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
+    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)

@@ -14,6 +14,7 @@ from . import state as S
 from .base import (
     DUAL_SPACE,
     EST_LEGS,
+    FAILED,
     FK,
     FK_ITERATIONS,
     FK_TOLERANCE,
@@ -21,7 +22,6 @@ from .base import (
     OWN,
     REF_LEGS,
     REFERENCE,
-    SAVED,
     TAU,
     Controller,
     bad_input,
@@ -32,6 +32,7 @@ from .base import (
     failed,
     min_norm,
     pid,
+    save_state,
     split,
 )
 
@@ -113,9 +114,8 @@ class DualSpace(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        tau = np.empty(4)
-        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw,
-                                          tau, self._failure))
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw))
+        tau = self._torque()
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
@@ -188,15 +188,14 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
 
 
 @checked_kernel()
-def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
-    """:func:`law` as compute() runs it: the status, Γ in ``out`` (4,), where it failed in ``failure``
-    (base.failed). A non-finite argument gives status NONFINITE and its index in base.ARGUMENTS as the leg
-    (state untouched); a non-finite Γ gives NONFINITE, leg base.OUTPUT, Γ in ``out`` and the state as it
-    was before the sample."""
+def checked_law(table, gains, st, t, q, xd, vd, ad, lw):
+    """:func:`law` as compute() runs it: the status; Γ and where it failed (base.failed) in the work array
+    ``lw`` (base.new_law_work: rows TAU and FAILED of slab OWN). A non-finite argument gives status NONFINITE
+    and its index in base.ARGUMENTS as the leg (state untouched); a non-finite Γ gives NONFINITE, leg
+    base.OUTPUT, Γ in ``lw`` and the state as it was before the sample."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return failed(failure, legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
-    saved = lw[OWN, SAVED, :st.shape[0]]
-    saved[:] = st
+        return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
+    save_state(st, lw)
     status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, saved, out, failure)
+    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)

@@ -13,11 +13,11 @@ from ..params import N_LEGS, R4Params
 from ..trajectories import TrajectorySample
 from . import state as S
 from .base import (
+    FAILED,
     JOINT_PID,
     OWN,
     REF_LEGS,
     REFERENCE,
-    SAVED,
     TAU,
     Controller,
     bad_input,
@@ -25,6 +25,7 @@ from .base import (
     checked_end,
     checked_kernel,
     failed,
+    save_state,
 )
 
 __all__ = ["JointPID", "joint_gain_factors"]
@@ -101,9 +102,8 @@ class JointPID(Controller):
 
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
-        tau = np.empty(4)
-        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw,
-                                          tau, self._failure))
+        status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw))
+        tau = self._torque()
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
@@ -138,16 +138,15 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
 
 
 @checked_kernel()
-def checked_law(table, gains, st, t, q, xd, vd, ad, lw, out, failure):
+def checked_law(table, gains, st, t, q, xd, vd, ad, lw):
     """:func:`law` as compute() runs it (see r4pin.control.dual_space.checked_law); a leg fails at the
     reference (x_d), the only configuration this law evaluates."""
     bad = bad_input(q, xd, vd, ad)
     if bad >= 0:
-        return failed(failure, legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
-    saved = lw[OWN, SAVED, :st.shape[0]]
-    saved[:] = st
+        return failed(lw[OWN, FAILED], legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
+    save_state(st, lw)
     status, i, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
-    return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, saved, out, failure)
+    return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, lw)
 
 
 def _per_motor(value, name: str) -> tuple[float, ...]:
