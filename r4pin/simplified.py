@@ -203,9 +203,11 @@ def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, ready=False):
 
 
 @njit(cache=True)
-def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work):
-    """(status, leg, M = Mtot·I + Itot·JmᵀJm (6), c = Itot·Jmᵀ·J̇m·ẋ (3)); Jm rows in ``work``."""
-    status, i, (a, b, c, d, e, f), (c0, c1, c2), _ = _sums(table, x0, x1, x2, v0, v1, v2, 0.0, 0.0, 0.0, 0.0, work)
+def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work, ready=False):
+    """(status, leg, M = Mtot·I + Itot·JmᵀJm (6), c = Itot·Jmᵀ·J̇m·ẋ (3)); Jm rows in ``work`` (``ready``: the
+    legs at (x, ẋ) are there already, level RATES, all OK)."""
+    status, i, (a, b, c, d, e, f), (c0, c1, c2), _ = _sums(table, x0, x1, x2, v0, v1, v2, 0.0, 0.0, 0.0, 0.0, work,
+                                                           ready)
     return status, i, (mtot + itot * a, itot * b, itot * c, mtot + itot * d, itot * e, mtot + itot * f), \
         (itot * c0, itot * c1, itot * c2)
 

@@ -228,9 +228,10 @@ class Controller(ABC):
         #: the per-run state (r4pin.control.state), updated in place by the compiled laws
         self.state = np.zeros(S.SIZE)
         self.state[S.LAMBDA] = math.nan
-        #: the checked laws' work array (new_law_work): Γ comes back in it (:meth:`_torque`), and
+        #: the checked laws' work array (new_law_work), and views of it: Γ as the last one left it (compute()
+        #: returns a copy), and where one that failed left its leg, side and x_m (see :func:`failed`)
         self._lw = new_law_work()
-        #: where a checked law that failed leaves its leg, side and x_m (see :func:`failed`)
+        self._tau = self._lw[OWN, TAU, :N_LEGS]
         self._failure = self._lw[OWN, FAILED, :FAILURE_SIZE]
 
     def __setattr__(self, name: str, value) -> None:
@@ -412,10 +413,6 @@ class Controller(ABC):
             # dispatcher raises TypeError for no matching signature, ValueError for what it cannot type)
             return kernel(*args[:4], *self._converted(*args[4:8]), *args[8:])
 
-    def _torque(self) -> np.ndarray:
-        """Γ as the last checked law left it in the work array (a copy, the caller's)."""
-        return self._lw[OWN, TAU, :N_LEGS].copy()
-
     def _check_status(self, status: int, q, xd, vd, ad, tau) -> None:
         """Raise the typed error of a checked law's status (nothing for OK), from what it left in
         ``_failure``."""
@@ -510,12 +507,15 @@ def all_finite(tau):
 
 
 @njit(cache=True)
-def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk):
+def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, ts_rates):
     """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).
 
     x_m = FK(q_m) by Gauss–Newton warm-started from the last two estimates in
     ``st`` (extrapolated linearly; ``fk``: legs.forward's work), Jm(x_m) into the rows of ``work`` (legs
-    level RATES: Jm rows, no angle). ``st``'s estimate history is updated on success only.
+    level RATES: Jm rows, no angle), evaluated at ẋ = 0, or with ``ts_rates`` > 0 at the velocity estimate
+    :func:`backward_velocity` (ts_rates its Ts): J̇m·ẋ_m is then in ``work`` too, for a model's terms at
+    (x_m, ẋ_m) (Jm does not depend on ẋ: the same numbers either way). ``st``'s estimate history is updated
+    on success only.
     """
     held = st[S.HELD]
     e = S.EST
@@ -528,7 +528,10 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk):
     status, x0, x1, x2, _ = legs.forward(table, q0, q1, q2, q3, g0, g1, g2, held > 0.0, tol, iterations, limit, fk)
     if status != legs.OK:
         return status, -1, x0, x1, x2, zero
-    status, i = legs.point(table, x0, x1, x2, 0.0, 0.0, 0.0, legs.RATES, work)  # Jm rows; q is not needed
+    v0 = v1 = v2 = 0.0
+    if ts_rates > 0.0:
+        v0, v1, v2 = backward_velocity(st, x0, x1, x2, ts_rates)
+    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.RATES, work)  # Jm rows; q is not needed
     if status != legs.OK:
         return status, i, x0, x1, x2, zero
     a, b, c, d, f, h = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
@@ -542,11 +545,20 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk):
     return legs.OK, -1, x0, x1, x2, ninv
 
 
+@njit(cache=True, inline="always")
+def backward_velocity(st, x0, x1, x2, ts):
+    """ẋ_m = (x_m,k − x_m,k−1)/Ts from the previous estimate in ``st`` (state.PREV_X; zero at the first sample)."""
+    p = S.PREV_X
+    if st[S.HAS_PREV_X] != 0.0:
+        return (x0 - st[p]) / ts, (x1 - st[p + 1]) / ts, (x2 - st[p + 2]) / ts
+    return 0.0, 0.0, 0.0
+
+
 @njit(cache=True)
 def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
     """:func:`estimate` with Jm returned: (status, leg, x0, x1, x2, Jm (4, 3), (JmᵀJm)⁻¹)."""
     work, fk = np.empty((4, legs.OUT_COLUMNS)), np.empty((4, legs.FORWARD_COLUMNS))
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk)
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, 0.0)
     return status, i, x0, x1, x2, work[:, legs.JX:legs.JZ + 1].copy(), ninv
 
 

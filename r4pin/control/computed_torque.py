@@ -31,6 +31,7 @@ from .base import (
     TAU,
     VECTOR,
     Controller,
+    backward_velocity,
     bad_input,
     check_gain,
     checked_end,
@@ -155,12 +156,12 @@ class ComputedTorque(Controller):
         if mk is not None and mk.kind == TREE:  # the whole sample compiled, on the generated terms
             status = self._call(checked_law_tree, (table, gains, self.state, t, q, xd, vd, ad, mk.table,
                                                    mk.parameters, mk.index, mk.friction, self._lw))
-            tau = self._torque()
+            tau = self._tau.copy()
         elif self._simplified:
             m = self.model
             status = self._call(checked_law_simplified, (table, gains, self.state, t, q, xd, vd, ad, m._legs.table,
                                                          m.mtot, m.itot, self._lw))
-            tau = self._torque()
+            tau = self._tau.copy()
         else:
             tau = np.empty(4)
             status = self._generic(t, *self._converted(q, xd, vd, ad), gains, tau)
@@ -177,7 +178,7 @@ class ComputedTorque(Controller):
         saved = self.state.copy()
         work = self._lw[EST_LEGS]
         status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(self._legs.table, gains, self.state, q, xd, ad,
-                                                                     self._lw)
+                                                                     self._lw, False)
         if status != legs.OK:
             return failed(failure, status, leg, MEASURED, x0, x1, x2)
         try:
@@ -197,23 +198,21 @@ _DISTRIBUTION = 8
 
 
 @njit(cache=True)
-def command_acceleration(table, gains, st, q, xd, ad, lw):
+def command_acceleration(table, gains, st, q, xd, ad, lw, rates):
     """The feedback part of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), commanded ẍ (3), (JmᵀJm)⁻¹).
 
-    ẋ_m is the backward difference of the estimates (zero at the first sample);
-    Jm(x_m) goes into ``lw[EST_LEGS]`` (``lw``: base.new_law_work).
+    ẋ_m is the backward difference of the estimates (base.backward_velocity: zero at the first sample);
+    Jm(x_m) goes into ``lw[EST_LEGS]`` (``lw``: base.new_law_work), with ``rates`` evaluated at ẋ_m (J̇m·ẋ_m
+    there too: base.estimate).
     """
     kp, ki, kd, ts, tol, iterations, limit = gains[0], gains[1], gains[2], gains[3], gains[5], gains[6], gains[7]
     status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit,
-                                           lw[EST_LEGS], lw[FK])
+                                           lw[EST_LEGS], lw[FK], ts if rates else 0.0)
     zero = (0.0, 0.0, 0.0)
     if status != legs.OK:
         return status, i, x0, x1, x2, zero, zero, ninv
+    v = backward_velocity(st, x0, x1, x2, ts)
     p = S.PREV_X
-    if st[S.HAS_PREV_X] != 0.0:
-        v = ((x0 - st[p]) / ts, (x1 - st[p + 1]) / ts, (x2 - st[p + 2]) / ts)
-    else:
-        v = zero
     st[p], st[p + 1], st[p + 2], st[S.HAS_PREV_X] = x0, x1, x2, 1.0
     acc = pid(st, xd[0] - x0, xd[1] - x1, xd[2] - x2, kp, ki, kd, ts, ad[0], ad[1], ad[2])
     return legs.OK, -1, x0, x1, x2, v, acc, ninv
@@ -222,16 +221,17 @@ def command_acceleration(table, gains, st, q, xd, ad, lw):
 @njit(cache=True)
 def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw):
     """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,)); ``lw``
-    the work array (base.new_law_work; Γ is a view of it)."""
+    the work array (base.new_law_work; Γ is a view of it). The model is the controller's robot
+    (``model_table`` is ``table``: ComputedTorque takes its params from its model), so the legs the estimate
+    evaluates at (x_m, ẋ_m) are the model's terms' too: evaluated once."""
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     work = lw[EST_LEGS]
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, True)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
-    model_work = lw[MODEL_LEGS]
     status, i, (a, b, c, d, e, f), (b0, b1, b2) = simplified.terms(model_table, mtot, itot, x0, x1, x2, v[0], v[1],
-                                                                   v[2], model_work)
+                                                                   v[2], work, True)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + b0
@@ -249,7 +249,7 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     work = lw[EST_LEGS]
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, False)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
     model_work = lw[MODEL_LEGS]

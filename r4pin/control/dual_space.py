@@ -115,7 +115,7 @@ class DualSpace(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw))
-        tau = self._torque()
+        tau = self._tau.copy()
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
@@ -166,7 +166,8 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
         return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
     work = lw[EST_LEGS]
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work, lw[FK])
+    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work, lw[FK],
+                                           0.0)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2, tau
     # Jmᵀ·(q_d − q_m), accumulated leg by leg; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m) (eq. 4)

@@ -103,7 +103,7 @@ class JointPID(Controller):
     def compute(self, t: float, q_measured, reference: TrajectorySample) -> np.ndarray:
         t, q, xd, vd, ad = self._arguments(t, q_measured, reference)
         status = self._call(checked_law, (self._legs.table, self.law_array(), self.state, t, q, xd, vd, ad, self._lw))
-        tau = self._torque()
+        tau = self._tau.copy()
         self._check_status(status, q, xd, vd, ad, tau)
         return tau
 
