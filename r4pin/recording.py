@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .legs import JOINT_COLUMNS
+from .params import N_LEGS
 from .result_stream import COLUMNS, ROW_BYTES, ResultStream
 
 __all__ = ["CHUNK", "CHUNK_BYTES", "RunCost", "run_cost", "MemoryRecord", "StreamRecord", "Stages"]
@@ -38,7 +40,7 @@ CHUNK_SAMPLE_BYTES = 1500
 CHUNK_BYTES = CHUNK * CHUNK_SAMPLE_BYTES
 #: bytes a sample of a reference kept whole (for a controller's prepare hook, or a short run's check and run):
 #: t and three (N, 3) arrays, and the joint reference (N, 4, legs.JOINT_COLUMNS) the check keeps for a law
-WHOLE_REFERENCE_BYTES = 8 + 3 * 24 + 4 * 6 * 8
+WHOLE_REFERENCE_BYTES = 8 + 3 * 24 + N_LEGS * JOINT_COLUMNS * 8
 
 
 @dataclass(frozen=True)

@@ -239,7 +239,7 @@ class SimulationResult:
         copy = not _ADOPTING.get()
         for name, width in _ARRAYS.items():
             arr = array(getattr(self, name), name, finite=False, error=InvalidParameterError)
-            arr = np.array(arr) if copy or arr.dtype != np.float64 else arr
+            arr = np.array(arr) if copy else arr  # array() gives float64 already
             shape = (arr.shape[0],) if arr.ndim >= 1 else ()
             expected = shape if width is None else shape + (width,)
             if arr.ndim == 0 or arr.shape != expected or (n is not None and arr.shape[0] != n):
