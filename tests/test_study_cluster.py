@@ -130,7 +130,9 @@ def _done(store) -> np.ndarray:
 def test_killed_driver_resumes_exactly(tmp_path, client):
     import psutil
 
-    text = SMALL.replace("draws = 3", "draws = 10").replace("duration = 0.03", "duration = 0.2")
+    # long enough that the kill lands mid-study however fast a run is (60 runs of 0.6 s: the whole spiral-quick
+    # case; 20 runs of 0.2 s all finished before the kill once the simplified spiral ran at 45x real time)
+    text = SMALL.replace("draws = 3", "draws = 30").replace("duration = 0.03", "duration = 0.6")
     study = _small(tmp_path, text)
     n = len(study.runs())
     store = tmp_path / "resume.zarr"
