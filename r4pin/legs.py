@@ -195,24 +195,17 @@ def _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, qd, ex
     return (lz * lxd - lx * lzd) * inv_den, dt * inv_cos_tilt, lxd, lzd
 
 
+# The leg's arithmetic in stages of scalars, one a level, inlined where they are used: a kernel of one level
+# types and compiles its stages only. The composers (leg, _leg_ik, _leg_rates) read the table and write out.
 @njit(cache=True, error_model="numpy", inline="always")
-def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
-    """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row i of ``out`` (4, OUT_COLUMNS).
-
-    Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL: the first of the checks the leg fails, in that
-    order). Every quantity of ``level`` is written whatever the status, with no early exit (a refused leg's
-    are meaningless, NaN or infinite: IEEE arithmetic, nothing raises), so that the four legs of
-    :func:`point`, inlined there, overlap in the CPU's pipeline. ẋ is read from level VELOCITY on. Level
-    RATES: VELOCITY's quantities except q (column Q is left as it was); level TREE_TRIG: TREE_ACCEL's except
-    the angles.
-    """
-    ux, uy, tx, ty = table[i, UX], table[i, UY], table[i, TX], table[i, TY]
-    li = table[i, ARM]
-    px, py, pz = x0 + table[i, OX], x1 + table[i, OY], x2 + table[i, OZ]
+def _triangle(ux, uy, tx, ty, li, ox, oy, oz, arm2, forearm2, half_inv_arm, x0, x1, x2):
+    """Level IK's arithmetic (the module docstring's triangle) but the angle, from leg i's table row:
+    (status OK, UNREACHABLE or MIRRORED, cos q, sin q, p, li·cos q, li·sin q, d_z)."""
+    px, py, pz = x0 + ox, x1 + oy, x2 + oz
     a = px * ux + py * uy
     b = px * tx + py * ty
     r2 = a * a + pz * pz
-    k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) * table[i, HALF_INV_ARM]
+    k = (r2 + b * b + arm2 - forearm2) * half_inv_arm
     inv_r = 1.0 / math.sqrt(r2)
     cos_psi = k * inv_r
     # no triangle: the attachment on the actuator axis (r2 = 0), out of the arm's reach, or NaN
@@ -223,9 +216,51 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     sq = -(sin_phi * cos_psi + cos_phi * sin_psi)
     lc, ls = li * cq, li * sq
     dz = pz + ls  # forearm d = C − B: its z component
-    out[i, HEIGHT] = dz
     if status == OK and not dz < 0.0:
         status = MIRRORED
+    return status, cq, sq, px, py, pz, lc, ls, dz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _jacobian(status, serial_limit, ux, uy, px, py, lc, ls, dz):
+    """Level JACOBIAN's stage after :func:`_triangle`: (status, now SERIAL too, d·s, B − A (x, y), d (x, y),
+    s, 1/(d·s), the Jm row)."""
+    ax, ay = lc * ux, lc * uy  # B − A = (ax, ay, −ls)
+    dx, dy = px - ax, py - ay
+    sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
+    ds = dx * sx + dy * sy + dz * sz
+    if status == OK and abs(ds) < serial_limit:
+        status = SERIAL
+    inv_ds = 1.0 / ds
+    return status, ds, ax, ay, dx, dy, sx, sy, sz, inv_ds, dx * inv_ds, dy * inv_ds, dz * inv_ds
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _velocity(v0, v1, v2, ax, ay, dx, dy, dz, ls, sx, sy, sz, inv_ds, jx, jy, jz):
+    """Level VELOCITY's stage at ẋ = v: (q̇, ḋ, J̇m·ẋ)."""
+    qd = jx * v0 + jy * v1 + jz * v2
+    ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd  # ḋ
+    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) * inv_ds
+    return qd, ex, ey, ez, jd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
+    """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row i of ``out`` (4, OUT_COLUMNS).
+
+    Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL: the first of the checks the leg fails, in that
+    order). Every quantity of ``level`` is written whatever the status, with no early exit (a refused leg's
+    are meaningless, NaN or infinite: IEEE arithmetic, nothing raises), so that the four legs of
+    :func:`point`, inlined there, overlap in the CPU's pipeline. ẋ is read from level VELOCITY on. Level
+    RATES: VELOCITY's quantities except q (column Q is left as it was); level TREE_TRIG: TREE_ACCEL's except
+    the angles. Levels IK, VELOCITY and RATES have composers of their own (:func:`_leg_ik`,
+    :func:`_leg_rates`) of the same stages.
+    """
+    ux, uy, tx, ty, li = table[i, UX], table[i, UY], table[i, TX], table[i, TY], table[i, ARM]
+    status, cq, sq, px, py, pz, lc, ls, dz = _triangle(ux, uy, tx, ty, li, table[i, OX], table[i, OY],
+                                                        table[i, OZ], table[i, ARM2], table[i, FOREARM2],
+                                                        table[i, HALF_INV_ARM], x0, x1, x2)
+    out[i, HEIGHT] = dz
     angles = level != RATES and level != TREE_TRIG
     if level == RATES:
         level = VELOCITY
@@ -235,21 +270,13 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
         out[i, Q] = math.atan2(sq, cq)
     if level == IK:
         return status
-    ax, ay = lc * ux, lc * uy  # B − A = (ax, ay, −ls)
-    dx, dy = px - ax, py - ay
-    sx, sy, sz = -ls * ux, -ls * uy, -lc  # s = ∂B/∂q
-    ds = dx * sx + dy * sy + dz * sz
+    status, ds, ax, ay, dx, dy, sx, sy, sz, inv_ds, jx, jy, jz = _jacobian(status, table[i, SERIAL_LIMIT], ux, uy,
+                                                                           px, py, lc, ls, dz)
     out[i, TRANSMISSION] = abs(ds) * table[i, INV_ARM_FOREARM]
-    if status == OK and abs(ds) < table[i, SERIAL_LIMIT]:
-        status = SERIAL
-    inv_ds = 1.0 / ds
-    jx, jy, jz = dx * inv_ds, dy * inv_ds, dz * inv_ds
     out[i, JX], out[i, JY], out[i, JZ] = jx, jy, jz
     if level == JACOBIAN:
         return status
-    qd = jx * v0 + jy * v1 + jz * v2
-    ex, ey, ez = v0 - sx * qd, v1 - sy * qd, v2 - sz * qd  # ḋ
-    jd = (ex * ex + ey * ey + ez * ez + qd * qd * (dx * ax + dy * ay - dz * ls)) * inv_ds
+    qd, ex, ey, ez, jd = _velocity(v0, v1, v2, ax, ay, dx, dy, dz, ls, sx, sy, sz, inv_ds, jx, jy, jz)
     out[i, QD], out[i, JD] = qd, jd
     if level == VELOCITY:
         return status
@@ -292,18 +319,40 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     return status
 
 
-@njit(cache=True, error_model="numpy")
-def point(table, x0, x1, x2, v0, v1, v2, level, out):
-    """All four legs at one plate state into ``out`` (4, OUT_COLUMNS): (status, first failing leg).
+@njit(cache=True, error_model="numpy", inline="always")
+def _leg_ik(table, i, x0, x1, x2, out):
+    """:func:`leg` at level IK."""
+    status, cq, sq, _, _, _, _, _, dz = _triangle(table[i, UX], table[i, UY], table[i, TX], table[i, TY],
+                                                  table[i, ARM], table[i, OX], table[i, OY], table[i, OZ],
+                                                  table[i, ARM2], table[i, FOREARM2], table[i, HALF_INV_ARM], x0,
+                                                  x1, x2)
+    out[i, HEIGHT] = dz
+    out[i, Q] = math.atan2(sq, cq)
+    return status
 
-    The four legs are evaluated one after the other with no early exit and their statuses looked at after
-    (:func:`leg`): their independent arithmetic overlaps (0.23 → 0.15 µs at level RATES on the development
-    machine). Not inlined into its callers: four inlined legs at each of the hot path's calls took the
-    first-use compilation from 30 s to 380 s."""
-    s0 = leg(table, 0, x0, x1, x2, v0, v1, v2, level, out)
-    s1 = leg(table, 1, x0, x1, x2, v0, v1, v2, level, out)
-    s2 = leg(table, 2, x0, x1, x2, v0, v1, v2, level, out)
-    s3 = leg(table, 3, x0, x1, x2, v0, v1, v2, level, out)
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _leg_rates(table, i, x0, x1, x2, v0, v1, v2, angle, out):
+    """:func:`leg` at level VELOCITY, or RATES without ``angle``."""
+    ux, uy = table[i, UX], table[i, UY]
+    status, cq, sq, px, py, pz, lc, ls, dz = _triangle(ux, uy, table[i, TX], table[i, TY], table[i, ARM],
+                                                        table[i, OX], table[i, OY], table[i, OZ], table[i, ARM2],
+                                                        table[i, FOREARM2], table[i, HALF_INV_ARM], x0, x1, x2)
+    out[i, HEIGHT] = dz
+    if angle:
+        out[i, Q] = math.atan2(sq, cq)
+    status, ds, ax, ay, dx, dy, sx, sy, sz, inv_ds, jx, jy, jz = _jacobian(status, table[i, SERIAL_LIMIT], ux, uy,
+                                                                           px, py, lc, ls, dz)
+    out[i, TRANSMISSION] = abs(ds) * table[i, INV_ARM_FOREARM]
+    out[i, JX], out[i, JY], out[i, JZ] = jx, jy, jz
+    qd, _, _, _, jd = _velocity(v0, v1, v2, ax, ay, dx, dy, dz, ls, sx, sy, sz, inv_ds, jx, jy, jz)
+    out[i, QD], out[i, JD] = qd, jd
+    return status
+
+
+@njit(cache=True, inline="always")
+def _first_failing(s0, s1, s2, s3):
+    """(status, leg) of the first of four legs' statuses that is not OK; (OK, −1) if none."""
     if s0 != OK:
         return s0, 0
     if s1 != OK:
@@ -313,6 +362,61 @@ def point(table, x0, x1, x2, v0, v1, v2, level, out):
     if s3 != OK:
         return s3, 3
     return OK, -1
+
+
+# The four legs evaluated one after the other with no early exit, their statuses looked at after (leg): their
+# independent arithmetic overlaps (0.23 → 0.15 µs at level RATES on the development machine). The hot levels
+# have kernels of their own, the level a constant: one branch-free block (0.16 → 0.11 µs at RATES).
+@njit(cache=True, error_model="numpy")
+def _at_level(table, x0, x1, x2, v0, v1, v2, level, out):
+    s0 = leg(table, 0, x0, x1, x2, v0, v1, v2, level, out)
+    s1 = leg(table, 1, x0, x1, x2, v0, v1, v2, level, out)
+    s2 = leg(table, 2, x0, x1, x2, v0, v1, v2, level, out)
+    s3 = leg(table, 3, x0, x1, x2, v0, v1, v2, level, out)
+    return _first_failing(s0, s1, s2, s3)
+
+
+@njit(cache=True, error_model="numpy")
+def _at_ik(table, x0, x1, x2, out):
+    s0 = _leg_ik(table, 0, x0, x1, x2, out)
+    s1 = _leg_ik(table, 1, x0, x1, x2, out)
+    s2 = _leg_ik(table, 2, x0, x1, x2, out)
+    s3 = _leg_ik(table, 3, x0, x1, x2, out)
+    return _first_failing(s0, s1, s2, s3)
+
+
+@njit(cache=True, error_model="numpy")
+def _at_rates(table, x0, x1, x2, v0, v1, v2, out):
+    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, False, out)
+    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, False, out)
+    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, False, out)
+    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, False, out)
+    return _first_failing(s0, s1, s2, s3)
+
+
+@njit(cache=True, error_model="numpy")
+def _at_velocity(table, x0, x1, x2, v0, v1, v2, out):
+    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, True, out)
+    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, True, out)
+    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, True, out)
+    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, True, out)
+    return _first_failing(s0, s1, s2, s3)
+
+
+@njit(cache=True, inline="always")
+def point(table, x0, x1, x2, v0, v1, v2, level, out):
+    """All four legs at one plate state into ``out`` (4, OUT_COLUMNS): (status, first failing leg).
+
+    Levels IK, VELOCITY and RATES run kernels of their own, the others one kernel taking the level. This
+    dispatch is inlined into its callers (a constant level leaves one call there); the kernels are not: four
+    inlined legs at each of the hot path's calls took the first-use compilation from 30 s to 380 s."""
+    if level == RATES:
+        return _at_rates(table, x0, x1, x2, v0, v1, v2, out)
+    if level == VELOCITY:
+        return _at_velocity(table, x0, x1, x2, v0, v1, v2, out)
+    if level == IK:
+        return _at_ik(table, x0, x1, x2, out)
+    return _at_level(table, x0, x1, x2, v0, v1, v2, level, out)
 
 
 @njit(cache=True)
