@@ -37,7 +37,7 @@ def sym_mul(m, v0, v1, v2):
     return a * v0 + b * v1 + c * v2, b * v0 + d * v1 + e * v2, c * v0 + e * v1 + f * v2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def normal_matrix(rows):
     """JmᵀJm (6 numbers) of a (4, 3) array of rows."""
     a = b = c = d = e = f = 0.0
@@ -52,7 +52,7 @@ def normal_matrix(rows):
     return a, b, c, d, e, f
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def null_vector(rows):
     """Unit n with Jmᵀ·n = 0 for a (4, 3) Jm (component of leg 0 ≥ 0).
 

@@ -367,7 +367,8 @@ def _first_failing(s0, s1, s2, s3):
 # The four legs evaluated one after the other with no early exit, their statuses looked at after (leg): their
 # independent arithmetic overlaps (0.23 → 0.15 µs at level RATES on the development machine). The hot levels
 # have kernels of their own, the level a constant: one branch-free block (0.16 → 0.11 µs at RATES).
-@njit(cache=True, error_model="numpy")
+# None allocates or returns an array: compiled without numba's reference counting (r4pin.sampled_loop._samples).
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _at_level(table, x0, x1, x2, v0, v1, v2, level, out):
     s0 = leg(table, 0, x0, x1, x2, v0, v1, v2, level, out)
     s1 = leg(table, 1, x0, x1, x2, v0, v1, v2, level, out)
@@ -376,7 +377,7 @@ def _at_level(table, x0, x1, x2, v0, v1, v2, level, out):
     return _first_failing(s0, s1, s2, s3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _at_ik(table, x0, x1, x2, out):
     s0 = _leg_ik(table, 0, x0, x1, x2, out)
     s1 = _leg_ik(table, 1, x0, x1, x2, out)
@@ -385,7 +386,7 @@ def _at_ik(table, x0, x1, x2, out):
     return _first_failing(s0, s1, s2, s3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _at_rates(table, x0, x1, x2, v0, v1, v2, out):
     s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, False, out)
     s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, False, out)
@@ -394,7 +395,7 @@ def _at_rates(table, x0, x1, x2, v0, v1, v2, out):
     return _first_failing(s0, s1, s2, s3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _at_velocity(table, x0, x1, x2, v0, v1, v2, out):
     s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, True, out)
     s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, True, out)
@@ -437,7 +438,7 @@ def arm(table, i, q):
     return lc * table[i, UX], lc * table[i, UY], -table[i, ARM] * math.sin(q)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def forward(table, q0, q1, q2, q3, g0, g1, g2, has_guess, tol, max_iterations, limit, work):
     """Least-squares plate position from four joint readings (Gauss–Newton, lower branch).
 

@@ -28,7 +28,7 @@ from numba import njit
 
 from . import legs, simplified, tree_dynamics
 from .control import computed_torque, dual_space, joint_pid
-from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, REF_LEGS, REFERENCE, new_law_work
+from .control.base import CT_SIMPLIFIED, DUAL_SPACE, JOINT_PID, OWN, REF_LEGS, REFERENCE, TAU, new_law_work
 from .plant import SIMPLIFIED
 
 __all__ = ["read_encoders", "apply", "run", "CARRY_SIZE", "X", "V", "HELD", "APPLIED", "SATURATED"]
@@ -51,7 +51,7 @@ FAIL_SIZE = 7
 JOINT_REFERENCE_LAWS = (DUAL_SPACE, JOINT_PID)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def read_encoders(table, x0, x1, x2, v0, v1, v2, level, noise, step, out, k, work):
     """Row k of ``out`` (N, 4) = the four readings at plate position x: IK(x) [rad], plus
     ``noise[k]`` if ``noise`` has rows, rounded to multiples of ``step`` [rad] if step > 0.
@@ -78,7 +78,7 @@ def read_encoders(table, x0, x1, x2, v0, v1, v2, level, noise, step, out, k, wor
     return legs.OK, -1, complete
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
     """Saturate Γ_k (4,) at ±limit motor by motor, record sample k in row ``row`` of the out_* arrays, and set
     the torque the motors give over the next interval (carry[APPLIED]: Γ_k, Γ_{k−1} with the delay, a failed
@@ -113,7 +113,7 @@ def apply(k, row, tau, limit, delay, carry, out_x, out_v, out_tau):
 def control(ck, t, q, xd, vd, ad, joints, r, tw, lw):
     """One sample of a built-in law at t [s] (``tw``: r4pin.tree_dynamics.new_work for ComputedTorque on the
     closed-loop model; ``lw``: the law's work, r4pin.control.base.new_law_work): (status, leg, side, x_m
-    (3 numbers), Γ (4,), a view of ``lw``). ``joints``: the joint reference at x_d of every sample (the
+    (3 numbers)), Γ in ``lw`` (row TAU of slab OWN). ``joints``: the joint reference at x_d of every sample (the
     pre-run check's, row r this sample's), read by the laws of JOINT_REFERENCE_LAWS instead of evaluating it;
     or no rows. Inlined into :func:`run` (as :func:`plant_step`): the call, its kernels' arrays passed one by
     one, cost 0.14 µs a sample."""
@@ -126,8 +126,8 @@ def control(ck, t, q, xd, vd, ad, joints, r, tw, lw):
     if ck.kind == DUAL_SPACE:
         return dual_space.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw, ready)
     if ck.kind == JOINT_PID:
-        status, i, tau = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw, ready)
-        return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
+        status, i = joint_pid.law(ck.table, ck.gains, ck.state, t, q, xd, vd, ad, lw, ready)
+        return status, i, REFERENCE, 0.0, 0.0, 0.0
     m = ck.model
     if ck.kind == CT_SIMPLIFIED:
         return computed_torque.law_simplified(ck.table, ck.gains, ck.state, t, q, xd, ad, m.table, m.mtot, m.itot,
@@ -173,10 +173,21 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, ref_joints, noise, step, limit
     the next sample to run; if it is below ``stop`` and ``fail[0]`` is set, the run stopped there
     (fail = [stage, status, leg, side, x0, x1, x2]).
     """
-    work = np.empty((4, legs.OUT_COLUMNS))
-    rk = np.empty(30)
     tw = tree_dynamics.new_work(max(pk.index.shape[0], ck.model.index.shape[0]))
-    lw = new_law_work()
+    return _samples(ck, pk, times, ref_pos, ref_vel, ref_acc, ref_joints, noise, step, limit, delay, h, substeps,
+                    start, stop, last, base, carry, out_x, out_v, out_tau, out_q, fail, np.empty((4, legs.OUT_COLUMNS)),
+                    np.empty(30), tw, new_law_work())
+
+
+# Compiled without numba's reference counting (_nrt=False: it neither allocates nor returns an array, numba checks
+# both): every array it reads is its caller's, and counting the references of its arrays and its views took two
+# atomic operations each, some 160 a sample, 15 % of a simplified-plant sample.
+@njit(cache=True, _nrt=False)
+def _samples(ck, pk, times, ref_pos, ref_vel, ref_acc, ref_joints, noise, step, limit, delay, h, substeps, start,
+             stop, last, base, carry, out_x, out_v, out_tau, out_q, fail, work, rk, tw, lw):
+    """:func:`run`'s samples, in the work arrays it allocated (``work``: the legs; ``rk``: the RK4 stages;
+    ``tw``: r4pin.tree_dynamics.new_work; ``lw``: r4pin.control.base.new_law_work)."""
+    tau = lw[OWN, TAU, :4]
     # the simplified plant's first RK4 stage evaluates the legs where the encoders are read: once, for both
     level = legs.VELOCITY if pk.kind == SIMPLIFIED else legs.IK
     for k in range(start, stop):
@@ -186,8 +197,8 @@ def run(ck, pk, times, ref_pos, ref_vel, ref_acc, ref_joints, noise, step, limit
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[4], fail[5], fail[6] = READ_FAILED, status, i, carry[0], carry[1], carry[2]
             return k
-        status, i, side, x0, x1, x2, tau = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r],
-                                                       ref_joints, r, tw, lw)
+        status, i, side, x0, x1, x2 = control(ck, times[r], out_q[r], ref_pos[r], ref_vel[r], ref_acc[r],
+                                              ref_joints, r, tw, lw)
         if status != legs.OK:
             fail[0], fail[1], fail[2], fail[3], fail[4], fail[5], fail[6] = CONTROL_FAILED, status, i, side, x0, x1, x2
             return k

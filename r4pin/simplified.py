@@ -202,7 +202,7 @@ def _sums(table, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work, ready=False):
     return legs.OK, -1, (a, b, c, d, e, f), (c0, c1, c2), (f0, f1, f2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def terms(table, mtot, itot, x0, x1, x2, v0, v1, v2, work, ready=False):
     """(status, leg, M = Mtot·I + Itot·JmᵀJm (6), c = Itot·Jmᵀ·J̇m·ẋ (3)); Jm rows in ``work`` (``ready``: the
     legs at (x, ẋ) are there already, level RATES, all OK)."""
@@ -227,7 +227,7 @@ def acceleration(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, work
     return legs.OK, -1, r0, r1, r2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_steps(table, mtot, itot, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk, ready=False):
     """``steps`` RK4 steps of h [s] of eq. (7) under a held τ (r4pin.integrators, ``rk`` its work):
     (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed.

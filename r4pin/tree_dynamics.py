@@ -76,7 +76,7 @@ def acceleration(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, 
     return legs.OK, -1, r0, r1, r2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_steps(table, p, index, friction, x0, x1, x2, v0, v1, v2, t0, t1, t2, t3, h, steps, work, rk, tw):
     """``steps`` RK4 steps of h [s] under a held τ (r4pin.integrators, ``rk`` its work of 30; ``tw`` from
     :func:`new_work`): (status, leg, x, v); on failure rk[24:27] holds the position where the evaluation failed."""

@@ -311,6 +311,55 @@ def test_compiled_runs_are_the_same_code_run_as_python_bit_for_bit(tmp_path):
     assert np.all(np.abs(python[simplified:] - compiled[simplified:]) <= tolerance)
 
 
+# ------------------------------------------------------------------ reference counts
+_BALANCED_REFERENCES = """
+import numpy as np
+from numba.core.runtime import rtsys
+from r4pin import (ActuatorFailure, CartesianPID, ClosedLoopModel, ComputedTorque, DualSpace, JointPID, R4Params,
+                   SimplifiedModel, SimulationDivergedError, Spiral, simulate)
+from r4pin.distribution import Strategy
+p = R4Params()
+short = Spiral(ramp_start=0.0, ramp_duration=0.3, duration=0.3)
+
+def runs():
+    simulate(short, DualSpace(p, preload=5.0), SimplifiedModel(p), duration=0.02, quantization=2**17, noise=1e-5,
+             seed=3)
+    simulate(short, DualSpace(p, distribution=Strategy.min_inf_norm()), SimplifiedModel(p), duration=0.02,
+             failure=ActuatorFailure(motor=2, time=0.01))
+    simulate(short, CartesianPID(p), ClosedLoopModel(p), duration=0.003)
+    simulate(short, JointPID(p, kffa=0.01), SimplifiedModel(p), duration=0.02)
+    simulate(short, ComputedTorque(SimplifiedModel(p)), SimplifiedModel(p), duration=0.02)
+    simulate(short, ComputedTorque(ClosedLoopModel(p)), ClosedLoopModel(p), duration=0.003)
+    try:  # stopped mid-way by the run itself: a 500 kg plate falls out of the workspace
+        simulate(short, DualSpace(p), ClosedLoopModel(R4Params(plate_mass=500.0)), duration=0.2)
+        raise SystemExit("the 500 kg plate did not fall out of the workspace")
+    except SimulationDivergedError:
+        pass
+
+runs()  # compiled (or loaded) first
+before = rtsys.get_allocation_stats()
+for _ in range(3):
+    runs()
+after = rtsys.get_allocation_stats()
+print(after.alloc - before.alloc, after.free - before.free, after.mi_alloc - before.mi_alloc,
+      after.mi_free - before.mi_free)
+"""
+
+
+def test_compiled_runs_leave_numba_reference_counts_balanced():
+    """The compiled run skips numba's reference counting (sampled_loop._samples, the laws, the leg and RK4
+    kernels: _nrt=False): numba's own allocation statistics (NUMBA_NRT_STATS) must then show every array and
+    every reference numba made during 21 runs of every built-in controller, plant, a distribution strategy
+    (which allocates), an actuator failure and a run stopped early freed again — a leak counts up, a
+    reference released twice frees early (and counts up the frees)."""
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    done = subprocess.run([sys.executable, "-c", _BALANCED_REFERENCES], env=env, capture_output=True, text=True,
+                          check=True, timeout=600)
+    alloc, free, mi_alloc, mi_free = (int(v) for v in done.stdout.split())
+    assert alloc > 0 and mi_alloc > 0  # the statistics are on, and the runs allocated
+    assert (alloc, mi_alloc) == (free, mi_free)
+
+
 # ------------------------------------------------------------------ the prepare hook
 def test_simulate_prepares_after_reset():
     calls = []

@@ -460,11 +460,11 @@ def save_state(st, lw):
 
 
 @njit(cache=True, inline="always")
-def checked_end(status, i, side, x0, x1, x2, tau, st, lw):
-    """The end of a checked law (see r4pin.control.dual_space.checked_law): Γ (``tau``: the law's, a view of
-    the work array ``lw``) left there, a non-finite Γ refused (status NONFINITE, leg OUTPUT) with the state
+def checked_end(status, i, side, x0, x1, x2, st, lw):
+    """The end of a checked law (see r4pin.control.dual_space.checked_law): Γ (the law's, in the work array
+    ``lw``) left there, a non-finite Γ refused (status NONFINITE, leg OUTPUT) with the state
     restored to the one :func:`save_state` saved, the status returned and where it failed recorded in ``lw``."""
-    if status == legs.OK and not all_finite(tau):
+    if status == legs.OK and not all_finite(lw[OWN, TAU, :4]):
         st[:] = lw[OWN, SAVED, :st.shape[0]]
         status, i = legs.NONFINITE, OUTPUT
     return failed(lw[OWN, FAILED], status, i, side, x0, x1, x2)
@@ -506,7 +506,7 @@ def all_finite(tau):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, ts_rates):
     """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).
 
@@ -562,7 +562,7 @@ def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
     return status, i, x0, x1, x2, work[:, legs.JX:legs.JZ + 1].copy(), ninv
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def min_norm(work, ninv, f0, f1, f2, tau):
     """τ = Hᵀ·f = Jm·(JmᵀJm)⁻¹·f (eq. 5, the minimum 2-norm torques of the plate force f) into ``tau`` (4,),
     Jm the rows of ``work``, (JmᵀJm)⁻¹ = ``ninv``."""
@@ -571,7 +571,8 @@ def min_norm(work, ninv, f0, f1, f2, tau):
         tau[i] = work[i, legs.JX] * w0 + work[i, legs.JY] * w1 + work[i, legs.JZ] * w2
 
 
-@njit(cache=True)
+# allocates (a strategy's three small arrays): compiled with numba's reference counting wherever it is called
+@njit(cache=True, _nrt=True)
 def split(work, tau, preload, gains, d, t, st):
     """Choose the internal load: τ ← τ + λ·n in place (n spanning null(Jmᵀ), leg 0's component ≥ 0; the plate
     force Jmᵀ·τ is unchanged). λ by the distribution block ``gains[d:d + 12]`` (Controller.distribution_gains)
@@ -607,7 +608,7 @@ def distribute(work, ninv, f0, f1, f2, preload, gains, d, t, st, tau):
     split(work, tau, preload, gains, d, t, st)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def pid(st, e0, e1, e2, kp, ki, kd, ts, ff0, ff1, ff2):
     """The Cartesian PID of eq. (6) on the error e, plus a feedforward ff (state in ``st``):
     f = Kp·e + Ki·Ts·Σ_{j≤k} e_j + ff + Kd·(e_k − e_{k−1})/Ts (no derivative term at k = 0;

@@ -197,7 +197,7 @@ class ComputedTorque(Controller):
 _DISTRIBUTION = 8
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def command_acceleration(table, gains, st, q, xd, ad, lw, rates):
     """The feedback part of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), commanded ẍ (3), (JmᵀJm)⁻¹).
 
@@ -218,10 +218,10 @@ def command_acceleration(table, gains, st, q, xd, ad, lw, rates):
     return legs.OK, -1, x0, x1, x2, v, acc, ninv
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw):
-    """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3), Γ (4,)); ``lw``
-    the work array (base.new_law_work; Γ is a view of it). The model is the controller's robot
+    """One sample on the simplified model (M, c of eq. 1/7 at x_m): (status, leg, side, x_m (3)), Γ in ``lw``
+    (the work array, base.new_law_work: row TAU of slab OWN). The model is the controller's robot
     (``model_table`` is ``table``: ComputedTorque takes its params from its model), so the legs the estimate
     evaluates at (x_m, ẋ_m) are the model's terms' too: evaluated once."""
     tau = lw[OWN, TAU, :4]
@@ -229,40 +229,40 @@ def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw):
     work = lw[EST_LEGS]
     status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, True)
     if status != legs.OK:
-        return status, i, MEASURED, x0, x1, x2, tau
+        return status, i, MEASURED, x0, x1, x2
     status, i, (a, b, c, d, e, f), (b0, b1, b2) = simplified.terms(model_table, mtot, itot, x0, x1, x2, v[0], v[1],
                                                                    v[2], work, True)
     if status != legs.OK:
-        return status, i, MEASURED, x0, x1, x2, tau
+        return status, i, MEASURED, x0, x1, x2
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + b0
     m1 = b * acc[0] + d * acc[1] + e * acc[2] + b1
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + b2
     distribute(work, ninv, m0, m1, m2, gains[4], gains, _DISTRIBUTION, t, st, tau)
-    return legs.OK, -1, MEASURED, x0, x1, x2, tau
+    return legs.OK, -1, MEASURED, x0, x1, x2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw, lw):
     """One sample on the closed-loop model's generated terms (M, c + g at x_m, friction excluded as in
-    task_space_terms; r4pin.tree_dynamics, ``tw`` its work): (status, leg, side, x_m (3), Γ (4,)); ``lw`` the
-    work array (base.new_law_work; Γ is a view of it)."""
+    task_space_terms; r4pin.tree_dynamics, ``tw`` its work): (status, leg, side, x_m (3)), Γ in ``lw`` (the
+    work array, base.new_law_work: row TAU of slab OWN)."""
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     work = lw[EST_LEGS]
     status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, False)
     if status != legs.OK:
-        return status, i, MEASURED, x0, x1, x2, tau
+        return status, i, MEASURED, x0, x1, x2
     model_work = lw[MODEL_LEGS]
     status, i = tree_dynamics.terms(model_table, p, index, x0, x1, x2, v[0], v[1], v[2], model_work, tw)
     out = tw[5]
     if status != legs.OK:
-        return status, i, MEASURED, x0, x1, x2, tau
+        return status, i, MEASURED, x0, x1, x2
     a, b, c, d, e, f = out[0], out[1], out[2], out[3], out[4], out[5]
     m0 = a * acc[0] + b * acc[1] + c * acc[2] + out[6]
     m1 = b * acc[0] + d * acc[1] + e * acc[2] + out[7]
     m2 = c * acc[0] + e * acc[1] + f * acc[2] + out[8]
     distribute(work, ninv, m0, m1, m2, gains[4], gains, _DISTRIBUTION, t, st, tau)
-    return legs.OK, -1, MEASURED, x0, x1, x2, tau
+    return legs.OK, -1, MEASURED, x0, x1, x2
 
 
 @checked_kernel(TABLE, nbt.float64, nbt.float64)
@@ -272,8 +272,8 @@ def checked_law_simplified(table, gains, st, t, q, xd, vd, ad, model_table, mtot
     if bad >= 0:
         return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     save_state(st, lw)
-    status, i, side, x0, x1, x2, tau = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)
+    status, i, side, x0, x1, x2 = law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw)
+    return checked_end(status, i, side, x0, x1, x2, st, lw)
 
 
 @checked_kernel(TABLE, VECTOR, nbt.int64[:, ::1], VECTOR)
@@ -283,6 +283,6 @@ def checked_law_tree(table, gains, st, t, q, xd, vd, ad, model_table, p, index, 
     if bad >= 0:
         return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     save_state(st, lw)
-    status, i, side, x0, x1, x2, tau = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction,
+    status, i, side, x0, x1, x2 = law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction,
                                                 tree_dynamics.new_work(index.shape[0]), lw)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)
+    return checked_end(status, i, side, x0, x1, x2, st, lw)

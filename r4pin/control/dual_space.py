@@ -146,12 +146,13 @@ class CartesianPID(DualSpace):
 _DISTRIBUTION = 10
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
-    """One sample of eq. (6) at t [s]: (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers), Γ (4,)).
+    """One sample of eq. (6) at t [s]: (status, leg, where it failed (MEASURED/REFERENCE), x_m (3 numbers)), Γ
+    in ``lw`` (row TAU of slab OWN).
 
     ``gains`` as :meth:`DualSpace.law_gains`; q (4,) the readings; xd, vd, ad
-    (3,) the reference sample; ``lw`` the work array (base.new_law_work; Γ is a view of it), ``ready``: its
+    (3,) the reference sample; ``lw`` the work array (base.new_law_work), ``ready``: its
     REF_LEGS slab holds the joint reference at x_d already (legs.JOINT_COLUMNS of level VELOCITY, all legs
     OK). On a status other than OK the state is unchanged.
     """
@@ -163,13 +164,13 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
     status, i = (legs.OK, -1) if ready else legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2],
                                                        legs.VELOCITY if kffa != 0.0 else legs.IK, ref)
     if status != legs.OK:
-        return status, i, REFERENCE, 0.0, 0.0, 0.0, tau
+        return status, i, REFERENCE, 0.0, 0.0, 0.0
     work = lw[EST_LEGS]
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
     status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work, lw[FK],
                                            0.0)
     if status != legs.OK:
-        return status, i, MEASURED, x0, x1, x2, tau
+        return status, i, MEASURED, x0, x1, x2
     # Jmᵀ·(q_d − q_m), accumulated leg by leg; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m) (eq. 4)
     dq0, dq1, dq2, dq3 = ref[0, legs.Q] - q0, ref[1, legs.Q] - q1, ref[2, legs.Q] - q2, ref[3, legs.Q] - q3
     jx, jy, jz = legs.JX, legs.JY, legs.JZ
@@ -185,7 +186,7 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
             qdd = ref[i, jx] * ad[0] + ref[i, jy] * ad[1] + ref[i, jz] * ad[2] + ref[i, legs.JD]
             tau[i] = tau[i] + kffa * qdd
     split(work, tau, preload, gains, _DISTRIBUTION, t, st)  # the strategy acts on the whole torque
-    return legs.OK, -1, MEASURED, x0, x1, x2, tau
+    return legs.OK, -1, MEASURED, x0, x1, x2
 
 
 @checked_kernel()
@@ -198,5 +199,5 @@ def checked_law(table, gains, st, t, q, xd, vd, ad, lw):
     if bad >= 0:
         return failed(lw[OWN, FAILED], legs.NONFINITE, bad, MEASURED, 0.0, 0.0, 0.0)
     save_state(st, lw)
-    status, i, side, x0, x1, x2, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
-    return checked_end(status, i, side, x0, x1, x2, tau, st, lw)
+    status, i, side, x0, x1, x2 = law(table, gains, st, t, q, xd, vd, ad, lw, False)
+    return checked_end(status, i, side, x0, x1, x2, st, lw)

@@ -108,10 +108,11 @@ class JointPID(Controller):
         return tau
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
-    """One sample of the joint PID at t [s]: (status, leg, Γ (4,)); ``gains`` as :meth:`JointPID.law_gains`,
-    ``lw`` the work array (base.new_law_work; Γ is a view of it), ``ready`` as r4pin.control.dual_space.law's."""
+    """One sample of the joint PID at t [s]: (status, leg), Γ in ``lw`` (row TAU of slab OWN); ``gains`` as
+    :meth:`JointPID.law_gains`, ``lw`` the work array (base.new_law_work), ``ready`` as
+    r4pin.control.dual_space.law's."""
     kffa, ts = gains[12], gains[13]
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
@@ -119,7 +120,7 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
     status, i = (legs.OK, -1) if ready else legs.point(table, xd[0], xd[1], xd[2], vd[0], vd[1], vd[2],
                                                        legs.VELOCITY if kffa != 0.0 else legs.IK, ref)
     if status != legs.OK:
-        return status, i, tau
+        return status, i
     derivative = st[S.HAS_PREV_ERROR] != 0.0
     for i in range(4):
         e = ref[i, legs.Q] - q[i]
@@ -134,7 +135,7 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
                             + ref[i, legs.JD])
         tau[i] = u
     st[S.HAS_PREV_ERROR] = 1.0
-    return legs.OK, -1, tau
+    return legs.OK, -1
 
 
 @checked_kernel()
@@ -145,8 +146,8 @@ def checked_law(table, gains, st, t, q, xd, vd, ad, lw):
     if bad >= 0:
         return failed(lw[OWN, FAILED], legs.NONFINITE, bad, REFERENCE, 0.0, 0.0, 0.0)
     save_state(st, lw)
-    status, i, tau = law(table, gains, st, t, q, xd, vd, ad, lw, False)
-    return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, tau, st, lw)
+    status, i = law(table, gains, st, t, q, xd, vd, ad, lw, False)
+    return checked_end(status, i, REFERENCE, 0.0, 0.0, 0.0, st, lw)
 
 
 def _per_motor(value, name: str) -> tuple[float, ...]:
