@@ -20,9 +20,12 @@ What it measures, in one process, on one core:
   same DualSpace called from Python, joint readings from ``qpos``, torques
   into ``ctrl``, ``mj_step`` with RK4 at 0.1 ms), if MuJoCo is importable;
 - ratios to the MuJoCo loop, and the real-time factor of the paper's 20 s
-  spiral (200 001 samples) on each plant: **measured** (one whole
-  :func:`r4pin.simulate` run each, setup and result included; about 25 s),
-  or with ``quick`` extrapolated from the per-sample loop time.
+  spiral (200 001 samples) on each plant: **measured** (whole
+  :func:`r4pin.simulate` runs, setup and result included: the median of
+  :data:`SPIRAL_REPEATS` after a first one, which is shown too; that first
+  run of 20 s in the process also pays for its memory's first touch, some
+  80 MB; about 10 s in all), or with ``quick`` extrapolated from the
+  per-sample loop time.
 
 The per-sample loop time of :func:`r4pin.simulate` includes its pre-run
 work spread over the stretch's samples (the vectorised reference check, the
@@ -89,6 +92,8 @@ CONTROLLER_TARGET = 10e-6
 LOOP_RATIO_TARGET = 0.2
 #: Targets: real-time factor of the 20 s spiral on each plant.
 RTF_TARGETS = {"closed-loop": 15.0, "simplified": 50.0}
+#: Whole 20 s spirals timed on each plant after a first one (their median is the measure)
+SPIRAL_REPEATS = 3
 
 _TS = 1e-4
 
@@ -120,7 +125,10 @@ class BenchReport:
         baselines, controllers, plants, loops: the timings, in report order.
         notes: context lines (machine, threads, stretch, sanity checks).
         mujoco: None if MuJoCo ran, else why it did not.
-        full_spiral: (plant, wall time [s]) of whole 20 s spiral runs (empty with ``quick``).
+        full_spiral: (plant, wall time [s]) of whole 20 s spiral runs (empty with ``quick``): the median of
+            :data:`SPIRAL_REPEATS` runs after a first one, as every other timing here is taken after a warm-up.
+        first_spiral: (plant, wall time [s]) of that first run, the process's first run of 20 s: its arrays'
+            memory is new to the process (the operating system's first touch of some 80 MB).
     """
 
     baselines: tuple[Timing, ...]
@@ -130,6 +138,7 @@ class BenchReport:
     notes: tuple[str, ...]
     mujoco: str | None
     full_spiral: tuple[tuple[str, float], ...] = ()
+    first_spiral: tuple[tuple[str, float], ...] = ()
 
     def find(self, name: str) -> Timing | None:
         for group in (self.baselines, self.controllers, self.plants, self.loops):
@@ -413,14 +422,18 @@ def measure(repeats: int = 5, quick: bool = False, params: R4Params | None = Non
             x_cl = simulate(BENCH_SPIRAL, DualSpace(params), closed, duration=duration).x
             notes.append(f"sanity: MuJoCo loop vs closed-loop plant, same controller: max |x| difference "
                          f"{np.max(np.abs(x_mj - x_cl)) * 1e9:.1f} nm over the stretch")
-        full = []
+        full, first = [], []
         if not quick:
             for plant_name, plant in (("simplified", simplified), ("closed-loop", closed)):
-                start = time.perf_counter()
-                simulate(Spiral(), DualSpace(params), plant)
-                full.append((plant_name, time.perf_counter() - start))
+                walls = []
+                for _ in range(1 + SPIRAL_REPEATS):
+                    start = time.perf_counter()
+                    simulate(Spiral(), DualSpace(params), plant)
+                    walls.append(time.perf_counter() - start)
+                first.append((plant_name, walls[0]))
+                full.append((plant_name, statistics.median(walls[1:])))
     return BenchReport(tuple(baselines), tuple(controllers), tuple(plants), tuple(loops), tuple(notes), mujoco_note,
-                       tuple(full))
+                       tuple(full), tuple(first))
 
 
 # ---------------------------------------------------------------------- the report
@@ -476,11 +489,13 @@ def format_report(report: BenchReport) -> str:
                    f"{_verdict(ratio, LOOP_RATIO_TARGET, '')}")
     else:
         out.append("  closed-loop loop / MuJoCo loop: not measured (no MuJoCo)")
-    measured = dict(report.full_spiral)
+    measured, first = dict(report.full_spiral), dict(report.first_spiral)
     for plant, target in RTF_TARGETS.items():
         if plant in measured:
             wall = measured[plant]
-            how = "one whole run of r4pin.simulate, measured"
+            how = f"the median of {SPIRAL_REPEATS} whole runs of r4pin.simulate after a first one"
+            if plant in first:
+                how += f"; the process's first: {first[plant]:.2f} s, {20.0 / first[plant]:.1f}×"
         else:
             t = report.find(f"loop: DualSpace + {plant} plant")
             if t is None:
@@ -489,7 +504,7 @@ def format_report(report: BenchReport) -> str:
             how = f"extrapolated from the per-sample loop time × {FULL_SPIRAL_SAMPLES}"
         rtf = 20.0 / wall
         out.append(f"  20 s spiral on the {plant} plant ≥ {target:g}× real time: {rtf:.2f}× "
-                   f"({wall:.1f} s wall, {how}), {_verdict(rtf, target, '×', higher_is_better=True)}")
+                   f"({wall:.2f} s wall, {how}), {_verdict(rtf, target, '×', higher_is_better=True)}")
     if mj_loop is not None:
         wall = mj_loop.per_item * FULL_SPIRAL_SAMPLES
         out.append(f"  (MuJoCo loop, for comparison: {20.0 / wall:.2f}× real time, {wall:.1f} s wall, extrapolated)")
@@ -549,7 +564,8 @@ def report_from_json(text: str) -> BenchReport:
     d = json.loads(text)
     groups = {k: tuple(Timing(**t) for t in d[k]) for k in ("baselines", "controllers", "plants", "loops")}
     return BenchReport(**groups, notes=tuple(d["notes"]), mujoco=d["mujoco"],
-                       full_spiral=tuple((p, float(w)) for p, w in d["full_spiral"]))
+                       full_spiral=tuple((p, float(w)) for p, w in d["full_spiral"]),
+                       first_spiral=tuple((p, float(w)) for p, w in d.get("first_spiral", ())))
 
 
 _CHILD = """
@@ -597,7 +613,7 @@ def _process_lines(reports: list[BenchReport], best: int) -> list[str]:
             parts.append(f"closed-loop loop {cl.per_item * 1e6:.2f} µs")
         if cl is not None and mj is not None:
             parts.append(f"/ MuJoCo loop {cl.per_item / mj.per_item:.3f}")
-        parts += [f"20 s spiral {plant} {wall:.1f} s" for plant, wall in r.full_spiral]
+        parts += [f"20 s spiral {plant} {wall:.2f} s" for plant, wall in r.full_spiral]
         out.append(f"  {k + 1}{' *' if k == best else '  '} " + ", ".join(parts))
     return out
 

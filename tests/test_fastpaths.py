@@ -431,7 +431,7 @@ def test_bench_report_survives_json():
 
     t = [Timing(f"line {k}", 1e-6 * (k + 1) / 3, 1e-7 * k, 2e-6 + k, 2001 + k) for k in range(5)]
     report = BenchReport((t[0],), (t[1], t[2]), (t[3],), (t[4],), ("a note", "ünïcode µs"), None,
-                         (("closed-loop", 3.9), ("simplified", 1.3)))
+                         (("closed-loop", 3.9), ("simplified", 1.3)), (("closed-loop", 4.2), ("simplified", 1.5)))
     assert report_from_json(report_to_json(report)) == report
     assert report_from_json(report_to_json(BenchReport((), (), (), (), (), "no MuJoCo"))).mujoco == "no MuJoCo"
 
