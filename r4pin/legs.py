@@ -386,22 +386,23 @@ def _at_ik(table, x0, x1, x2, out):
     return _first_failing(s0, s1, s2, s3)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _four_rates(table, x0, x1, x2, v0, v1, v2, angle, out):
+    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, angle, out)
+    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, angle, out)
+    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, angle, out)
+    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, angle, out)
+    return _first_failing(s0, s1, s2, s3)
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_rates(table, x0, x1, x2, v0, v1, v2, out):
-    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, False, out)
-    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, False, out)
-    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, False, out)
-    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, False, out)
-    return _first_failing(s0, s1, s2, s3)
+    return _four_rates(table, x0, x1, x2, v0, v1, v2, False, out)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_velocity(table, x0, x1, x2, v0, v1, v2, out):
-    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, True, out)
-    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, True, out)
-    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, True, out)
-    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, True, out)
-    return _first_failing(s0, s1, s2, s3)
+    return _four_rates(table, x0, x1, x2, v0, v1, v2, True, out)
 
 
 @njit(cache=True, inline="always")
