@@ -195,17 +195,19 @@ def _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, qd, ex
     return (lz * lxd - lx * lzd) * inv_den, dt * inv_cos_tilt, lxd, lzd
 
 
-# The leg's arithmetic in stages of scalars, one a level, inlined where they are used: a kernel of one level
-# types and compiles its stages only. The composers (leg, _leg_ik, _leg_rates) read the table and write out.
+# The leg's arithmetic in stages, one a level, inlined where they are used: a kernel of one level types and
+# compiles its stages only. The composers (leg, _leg_ik, _leg_rates) write out; the kernels they are inlined
+# into count no references (_nrt=False), so passing them the table costs nothing.
 @njit(cache=True, error_model="numpy", inline="always")
-def _triangle(ux, uy, tx, ty, li, ox, oy, oz, arm2, forearm2, half_inv_arm, x0, x1, x2):
-    """Level IK's arithmetic (the module docstring's triangle) but the angle, from leg i's table row:
-    (status OK, UNREACHABLE or MIRRORED, cos q, sin q, p, li·cos q, li·sin q, d_z)."""
-    px, py, pz = x0 + ox, x1 + oy, x2 + oz
+def _triangle(table, i, x0, x1, x2):
+    """Level IK's arithmetic for leg i (the module docstring's triangle) but the angle: (status OK, UNREACHABLE
+    or MIRRORED, u (x, y), t (x, y), cos q, sin q, p, li·cos q, li·sin q, d_z)."""
+    ux, uy, tx, ty, li = table[i, UX], table[i, UY], table[i, TX], table[i, TY], table[i, ARM]
+    px, py, pz = x0 + table[i, OX], x1 + table[i, OY], x2 + table[i, OZ]
     a = px * ux + py * uy
     b = px * tx + py * ty
     r2 = a * a + pz * pz
-    k = (r2 + b * b + arm2 - forearm2) * half_inv_arm
+    k = (r2 + b * b + table[i, ARM2] - table[i, FOREARM2]) * table[i, HALF_INV_ARM]
     inv_r = 1.0 / math.sqrt(r2)
     cos_psi = k * inv_r
     # no triangle: the attachment on the actuator axis (r2 = 0), out of the arm's reach, or NaN
@@ -218,7 +220,7 @@ def _triangle(ux, uy, tx, ty, li, ox, oy, oz, arm2, forearm2, half_inv_arm, x0, 
     dz = pz + ls  # forearm d = C − B: its z component
     if status == OK and not dz < 0.0:
         status = MIRRORED
-    return status, cq, sq, px, py, pz, lc, ls, dz
+    return status, ux, uy, tx, ty, cq, sq, px, py, pz, lc, ls, dz
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -256,10 +258,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     the angles. Levels IK, VELOCITY and RATES have composers of their own (:func:`_leg_ik`,
     :func:`_leg_rates`) of the same stages.
     """
-    ux, uy, tx, ty, li = table[i, UX], table[i, UY], table[i, TX], table[i, TY], table[i, ARM]
-    status, cq, sq, px, py, pz, lc, ls, dz = _triangle(ux, uy, tx, ty, li, table[i, OX], table[i, OY],
-                                                        table[i, OZ], table[i, ARM2], table[i, FOREARM2],
-                                                        table[i, HALF_INV_ARM], x0, x1, x2)
+    status, ux, uy, tx, ty, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)
     out[i, HEIGHT] = dz
     angles = level != RATES and level != TREE_TRIG
     if level == RATES:
@@ -322,10 +321,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
 @njit(cache=True, error_model="numpy", inline="always")
 def _leg_ik(table, i, x0, x1, x2, out):
     """:func:`leg` at level IK."""
-    status, cq, sq, _, _, _, _, _, dz = _triangle(table[i, UX], table[i, UY], table[i, TX], table[i, TY],
-                                                  table[i, ARM], table[i, OX], table[i, OY], table[i, OZ],
-                                                  table[i, ARM2], table[i, FOREARM2], table[i, HALF_INV_ARM], x0,
-                                                  x1, x2)
+    status, _, _, _, _, cq, sq, _, _, _, _, _, dz = _triangle(table, i, x0, x1, x2)
     out[i, HEIGHT] = dz
     out[i, Q] = math.atan2(sq, cq)
     return status
@@ -334,10 +330,7 @@ def _leg_ik(table, i, x0, x1, x2, out):
 @njit(cache=True, error_model="numpy", inline="always")
 def _leg_rates(table, i, x0, x1, x2, v0, v1, v2, angle, out):
     """:func:`leg` at level VELOCITY, or RATES without ``angle``."""
-    ux, uy = table[i, UX], table[i, UY]
-    status, cq, sq, px, py, pz, lc, ls, dz = _triangle(ux, uy, table[i, TX], table[i, TY], table[i, ARM],
-                                                        table[i, OX], table[i, OY], table[i, OZ], table[i, ARM2],
-                                                        table[i, FOREARM2], table[i, HALF_INV_ARM], x0, x1, x2)
+    status, ux, uy, _, _, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)
     out[i, HEIGHT] = dz
     if angle:
         out[i, Q] = math.atan2(sq, cq)

@@ -508,14 +508,14 @@ def all_finite(tau):
 
 @njit(cache=True, _nrt=False)
 def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, ts_rates):
-    """The plate estimate of one sample: (status, leg, x_m (3 numbers), (JmᵀJm)⁻¹ (6)).
+    """The plate estimate of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), (JmᵀJm)⁻¹ (6)).
 
     x_m = FK(q_m) by Gauss–Newton warm-started from the last two estimates in
     ``st`` (extrapolated linearly; ``fk``: legs.forward's work), Jm(x_m) into the rows of ``work`` (legs
-    level RATES: Jm rows, no angle), evaluated at ẋ = 0, or with ``ts_rates`` > 0 at the velocity estimate
+    level RATES: Jm rows, no angle), evaluated at ẋ_m = 0, or with ``ts_rates`` > 0 at the velocity estimate
     :func:`backward_velocity` (ts_rates its Ts): J̇m·ẋ_m is then in ``work`` too, for a model's terms at
     (x_m, ẋ_m) (Jm does not depend on ẋ: the same numbers either way). ``st``'s estimate history is updated
-    on success only.
+    on success only (not state.PREV_X, which the caller keeps).
     """
     held = st[S.HELD]
     e = S.EST
@@ -524,25 +524,24 @@ def estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, ts_rat
         g0, g1, g2 = 2.0 * st[e] - st[p], 2.0 * st[e + 1] - st[p + 1], 2.0 * st[e + 2] - st[p + 2]
     else:
         g0, g1, g2 = st[e], st[e + 1], st[e + 2]
-    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    zero, v = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     status, x0, x1, x2, _ = legs.forward(table, q0, q1, q2, q3, g0, g1, g2, held > 0.0, tol, iterations, limit, fk)
     if status != legs.OK:
-        return status, -1, x0, x1, x2, zero
-    v0 = v1 = v2 = 0.0
+        return status, -1, x0, x1, x2, v, zero
     if ts_rates > 0.0:
-        v0, v1, v2 = backward_velocity(st, x0, x1, x2, ts_rates)
-    status, i = legs.point(table, x0, x1, x2, v0, v1, v2, legs.RATES, work)  # Jm rows; q is not needed
+        v = backward_velocity(st, x0, x1, x2, ts_rates)
+    status, i = legs.point(table, x0, x1, x2, v[0], v[1], v[2], legs.RATES, work)  # Jm rows; q is not needed
     if status != legs.OK:
-        return status, i, x0, x1, x2, zero
+        return status, i, x0, x1, x2, v, zero
     a, b, c, d, f, h = _sym3.normal_matrix(work[:, legs.JX:legs.JZ + 1])
     ok, ninv, _ = _sym3.inv_sym3(a, b, c, d, f, h, limit)
     if not ok:
-        return legs.PARALLEL, -1, x0, x1, x2, zero
+        return legs.PARALLEL, -1, x0, x1, x2, v, zero
     if held > 0.0:
         st[p], st[p + 1], st[p + 2] = st[e], st[e + 1], st[e + 2]
     st[e], st[e + 1], st[e + 2] = x0, x1, x2
     st[S.HELD] = min(held + 1.0, 2.0)
-    return legs.OK, -1, x0, x1, x2, ninv
+    return legs.OK, -1, x0, x1, x2, v, ninv
 
 
 @njit(cache=True, inline="always")
@@ -558,7 +557,7 @@ def backward_velocity(st, x0, x1, x2, ts):
 def measure(table, st, q0, q1, q2, q3, tol, iterations, limit):
     """:func:`estimate` with Jm returned: (status, leg, x0, x1, x2, Jm (4, 3), (JmᵀJm)⁻¹)."""
     work, fk = np.empty((4, legs.OUT_COLUMNS)), np.empty((4, legs.FORWARD_COLUMNS))
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, 0.0)
+    status, i, x0, x1, x2, _, ninv = estimate(table, st, q0, q1, q2, q3, tol, iterations, limit, work, fk, 0.0)
     return status, i, x0, x1, x2, work[:, legs.JX:legs.JZ + 1].copy(), ninv
 
 

@@ -31,7 +31,6 @@ from .base import (
     TAU,
     VECTOR,
     Controller,
-    backward_velocity,
     bad_input,
     check_gain,
     checked_end,
@@ -178,7 +177,7 @@ class ComputedTorque(Controller):
         saved = self.state.copy()
         work = self._lw[EST_LEGS]
         status, leg, x0, x1, x2, v, acc, ninv = command_acceleration(self._legs.table, gains, self.state, q, xd, ad,
-                                                                     self._lw, False)
+                                                                     self._lw)
         if status != legs.OK:
             return failed(failure, status, leg, MEASURED, x0, x1, x2)
         try:
@@ -198,20 +197,19 @@ _DISTRIBUTION = 8
 
 
 @njit(cache=True, _nrt=False)
-def command_acceleration(table, gains, st, q, xd, ad, lw, rates):
+def command_acceleration(table, gains, st, q, xd, ad, lw):
     """The feedback part of one sample: (status, leg, x_m (3 numbers), ẋ_m (3), commanded ẍ (3), (JmᵀJm)⁻¹).
 
     ẋ_m is the backward difference of the estimates (base.backward_velocity: zero at the first sample);
-    Jm(x_m) goes into ``lw[EST_LEGS]`` (``lw``: base.new_law_work), with ``rates`` evaluated at ẋ_m (J̇m·ẋ_m
-    there too: base.estimate).
+    Jm(x_m) goes into ``lw[EST_LEGS]`` (``lw``: base.new_law_work), evaluated at ẋ_m (J̇m·ẋ_m there too:
+    base.estimate).
     """
     kp, ki, kd, ts, tol, iterations, limit = gains[0], gains[1], gains[2], gains[3], gains[5], gains[6], gains[7]
-    status, i, x0, x1, x2, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit,
-                                           lw[EST_LEGS], lw[FK], ts if rates else 0.0)
+    status, i, x0, x1, x2, v, ninv = estimate(table, st, q[0], q[1], q[2], q[3], tol, int(iterations), limit,
+                                              lw[EST_LEGS], lw[FK], ts)
     zero = (0.0, 0.0, 0.0)
     if status != legs.OK:
         return status, i, x0, x1, x2, zero, zero, ninv
-    v = backward_velocity(st, x0, x1, x2, ts)
     p = S.PREV_X
     st[p], st[p + 1], st[p + 2], st[S.HAS_PREV_X] = x0, x1, x2, 1.0
     acc = pid(st, xd[0] - x0, xd[1] - x1, xd[2] - x2, kp, ki, kd, ts, ad[0], ad[1], ad[2])
@@ -227,7 +225,7 @@ def law_simplified(table, gains, st, t, q, xd, ad, model_table, mtot, itot, lw):
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     work = lw[EST_LEGS]
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, True)
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2
     status, i, (a, b, c, d, e, f), (b0, b1, b2) = simplified.terms(model_table, mtot, itot, x0, x1, x2, v[0], v[1],
@@ -249,7 +247,7 @@ def law_tree(table, gains, st, t, q, xd, ad, model_table, p, index, friction, tw
     tau = lw[OWN, TAU, :4]
     tau[:] = 0.0
     work = lw[EST_LEGS]
-    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw, False)
+    status, i, x0, x1, x2, v, acc, ninv = command_acceleration(table, gains, st, q, xd, ad, lw)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2
     model_work = lw[MODEL_LEGS]

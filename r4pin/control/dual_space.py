@@ -167,8 +167,8 @@ def law(table, gains, st, t, q, xd, vd, ad, lw, ready):
         return status, i, REFERENCE, 0.0, 0.0, 0.0
     work = lw[EST_LEGS]
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    status, i, x0, x1, x2, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work, lw[FK],
-                                           0.0)
+    status, i, x0, x1, x2, _, ninv = estimate(table, st, q0, q1, q2, q3, tol, int(iterations), limit, work,
+                                              lw[FK], 0.0)
     if status != legs.OK:
         return status, i, MEASURED, x0, x1, x2
     # Jmᵀ·(q_d − q_m), accumulated leg by leg; e = (JmᵀJm)⁻¹·that = H·(q_d − q_m) (eq. 4)
