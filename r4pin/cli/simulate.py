@@ -12,10 +12,10 @@ from .common import (
     _failure,
     _number,
     _positive_int,
+    _quiet,
     _run_options,
     _setup,
     _UsageError,
-    _warm,
     _write_result,
 )
 
@@ -62,28 +62,34 @@ class _StageBar:
             self.bar = None
 
 
+#: the duration [s] of the rehearsal that compiles a run's loop before the run (ten samples at 10 kHz)
+_REHEARSAL = 1e-3
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import time
 
     from ..errors import SimulationDivergedError
     from ..simulation.loop import simulate
     from ..simulation.metrics import PAPER_SPIRAL_WINDOW, metrics
-    from ..simulation.warmup import compile_controller
+    from ..simulation.warmup import compile_controller, ensure_warm_for_run
 
     _check_simulate(args)
     _announce(args)  # the first-use notice at once: building the run below may already compile
     params, trajectory, controller, plant = _setup(args, args.controller, args.plant)
-    _warm(args)
+    options = dict(substeps=args.substeps, quantization=args.quantization, noise=args.noise, delay=args.delay,
+                   seed=args.seed, failure=_failure(args))
+    # this run's kernels (its plant's step, its law, the loop for them), compiled before the clock starts
+    ensure_warm_for_run(controller, plant, lambda: simulate(trajectory, controller, plant, duration=_REHEARSAL,
+                                                            **options), quiet=_quiet(args))
     law_s = compile_controller(controller)  # a law of one's own: compiled (or loaded) before the clock starts
     bar = None
     if not args.quiet and sys.stderr.isatty():
         bar = _StageBar(f"{args.case} {args.controller}")
     start = time.perf_counter()
     try:
-        result = simulate(trajectory, controller, plant, duration=args.duration, substeps=args.substeps,
-                          quantization=args.quantization, noise=args.noise, delay=args.delay, seed=args.seed,
-                          failure=_failure(args), record_every=args.record_every,
-                          out=args.out if args.stream else None, progress=bar)
+        result = simulate(trajectory, controller, plant, duration=args.duration, record_every=args.record_every,
+                          out=args.out if args.stream else None, progress=bar, **options)
     except SimulationDivergedError as exc:
         partial = exc.result
         if partial is not None and args.out is None:

@@ -13,6 +13,13 @@ workers) can call :func:`ensure_warm` and no worker compiles.
 
 A controller of one's own compiles its law at its first use (seconds; its
 own file's cache), outside these groups: :func:`compile_controller`.
+
+One run needs far less than every group: :func:`ensure_warm_for_run` compiles
+only its plant's step (in a second process), its controller's law and the
+loop for the two (a rehearsal of the run over a few samples), and remembers
+the pair (plant class, controller class) as compiled. ``r4pin simulate`` uses
+it; the commands that run many kinds of runs (the report, studies, the bench)
+compile every group.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 __all__ = ["TARGETS", "warm_up", "is_warm", "announce", "ensure_warm", "cache_folder", "compile_controller",
-           "WarmupReport"]
+           "WarmupReport", "run_key", "ensure_warm_for_run"]
 
 #: The groups of kernels, in the order they are compiled, each with the groups it needs compiled before it
 #: (its kernels call theirs: compiling them again in another process would double the work).
@@ -64,6 +71,10 @@ def _fingerprint() -> dict:
 
 def _marker() -> Path:
     return cache_folder() / "r4pin-warm.json"
+
+
+def _runs_marker() -> Path:
+    return cache_folder() / "r4pin-warm-runs.json"
 
 
 def is_warm() -> bool:
@@ -135,6 +146,97 @@ def warm_up(processes: int | None = None, progress: Callable[[int, int, str], No
     return WarmupReport(times, time.perf_counter() - start, processes, folder)
 
 
+def run_key(controller, plant) -> str:
+    """What :func:`ensure_warm_for_run` remembers as compiled: the plant's and the controller's classes (a law's
+    compiled code depends on its class; the loop's on the law and the plant, not on their numbers)."""
+    return " / ".join(f"{type(o).__module__}.{type(o).__qualname__}" for o in (plant, controller))
+
+
+def _warm_runs() -> set[str]:
+    """The run keys compiled for these sources, this numba and this CPU."""
+    try:
+        record = json.loads(_runs_marker().read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(record, dict) or record.get("fingerprint") != _fingerprint():
+        return set()
+    return {k for k in record.get("runs", ()) if isinstance(k, str)}
+
+
+def _remember_run(key: str) -> None:
+    from ..atomic import atomic_write_text
+
+    runs = sorted(_warm_runs() | {key})
+    cache_folder().mkdir(parents=True, exist_ok=True)
+    atomic_write_text(_runs_marker(), json.dumps({"fingerprint": _fingerprint(), "runs": runs}) + "\n")
+
+
+def _plant_step(plant) -> str | None:
+    """The name of the :data:`_STEPS` entry that compiles ``plant``'s step, or None (a plant without one)."""
+    from ..models.closed_loop import ClosedLoopModel
+    from ..models.simplified import SimplifiedModel
+
+    if isinstance(plant, ClosedLoopModel):
+        return "closed-loop"
+    if isinstance(plant, SimplifiedModel):
+        return "simplified"
+    return None
+
+
+def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet: bool = False,
+                        stream=None) -> float | None:
+    """Compile what one run of ``controller`` on ``plant`` needs, if it is not compiled yet for this CPU: the
+    plant's step in a second process (the slowest kernels, the closed-loop plant's generated terms) while this
+    process compiles the controller's law and the reference's check, then ``rehearse()`` (the same run over a
+    few samples: the loop for this law and this plant, compiled here and loaded from the cache by the run).
+    Progress on ``stream`` (standard error) unless ``quiet``. The seconds it took, or None (at once) if every
+    group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled already."""
+    from numba import config
+
+    key = run_key(controller, plant)
+    if config.DISABLE_JIT or is_warm() or key in _warm_runs():
+        return None
+    stream = sys.stderr if stream is None else stream
+    start = time.perf_counter()
+
+    def show(text):
+        if not quiet:
+            print(f"\r  {text} ({time.perf_counter() - start:.0f} s)" + " " * 24, end="", file=stream, flush=True)
+
+    if not quiet:
+        announce(stream)
+        print("  this run's kernels only (r4pin warmup compiles them all)", file=stream, flush=True)
+    step = _plant_step(plant)
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    pool = future = None
+    if step is not None and cpus > 1:
+        import multiprocessing
+
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        future = pool.submit(_compile_step, step)
+    try:
+        show(f"the {plant!r} step{' (another process)' if future else ''}, and here the controller's law")
+        compile_controller(controller)
+        show("the reference's check")
+        _legs_for_checks()
+        if future is not None:
+            show(f"waiting for the {plant!r} step")
+            future.result()
+        elif step is not None:
+            show(f"the {plant!r} step")
+            _compile_step(step)
+        show("the loop (a rehearsal of the run)")
+        rehearse()
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    _remember_run(key)
+    seconds = time.perf_counter() - start
+    if not quiet:
+        print(f"\r  compiled in {seconds:.0f} s" + " " * 72, file=stream, flush=True)
+    return seconds
+
+
 _ANNOUNCED: list[bool] = []
 
 
@@ -187,9 +289,8 @@ def _compile_group(name: str) -> float:
     return time.perf_counter() - start
 
 
-def _closed_loop_plant():
-    """The generated terms first (the slowest kernel: the legs' kernels the plant also calls are meanwhile
-    compiled by another process, and loaded from the cache when the plant's step needs them)."""
+def _closed_loop_step():
+    """The closed-loop plant's RK4 step, its generated terms first (the slowest kernel). Returns the model."""
     import numpy as np
 
     from ..models.closed_loop import ClosedLoopModel
@@ -203,7 +304,17 @@ def _closed_loop_plant():
     reduced_terms(model.kernel().parameters, q, cs, v, s, a0, out)
     x, v = np.array(p.home), np.zeros(3)
     model.fast_stepper(p.sample_time, 1)(tuple(x), tuple(v), (0.0, 0.0, 0.0, 0.0))
-    model.fast_terms()(tuple(x), tuple(v))
+    return model
+
+
+def _closed_loop_plant():
+    """The step, then the terms (M, h) the model-based controllers read (the legs' kernels the plant also calls
+    are meanwhile compiled by another process, and loaded from the cache when the plant's step needs them)."""
+    import numpy as np
+
+    model = _closed_loop_step()
+    x = np.array(model.params.home)
+    model.fast_terms()(tuple(x), (0.0, 0.0, 0.0))
 
 
 def _legs_and_kinematics():
@@ -223,12 +334,24 @@ def _legs_and_kinematics():
     kinematics.inverse_jacobian_derivative_times_velocity(x, x * 0.1, p)
     kinematics.pseudo_inverse(jm)
     kinematics.null_space(jm)
+    _legs_for_checks()
+
+
+def _legs_for_checks():
+    """The kernels r4pin.simulation.loop.check_trajectory runs on a reference (inverse kinematics, the leg
+    Jacobians and their conditioning)."""
+    import numpy as np
+
+    from ..robot.params import R4Params
     from .loop import check_trajectory
 
+    p = R4Params()
+    x = np.array([p.home, (0.01, 0.02, -0.55)])
     check_trajectory(x, np.arange(2) * 1e-4, p)
 
 
-def _simplified_plant():
+def _simplified_step():
+    """The simplified plant's RK4 step. Returns the model."""
     import numpy as np
 
     from ..models.simplified import SimplifiedModel
@@ -238,6 +361,14 @@ def _simplified_plant():
     model = SimplifiedModel(p)
     x, v = np.array(p.home), np.zeros(3)
     model.fast_stepper(p.sample_time, 1)(tuple(x), tuple(v), (0.0, 0.0, 0.0, 0.0))
+    return model
+
+
+def _simplified_plant():
+    import numpy as np
+
+    model = _simplified_step()
+    x, v = np.array(model.params.home), np.zeros(3)
     model.task_space_terms(x, v)
     model.forward_dynamics(x, v, np.zeros(4))
     model.inverse_dynamics(x, v, v)
@@ -337,3 +468,11 @@ _GROUPS = {"closed-loop plant": _closed_loop_plant, "legs and kinematics": _legs
            "controllers": _controllers, "computed torque": _computed_torque, "the 10 kHz loop": _loop,
            "the field's controllers": _field}
 assert set(_GROUPS) == set(TARGETS)
+_STEPS = {"closed-loop": _closed_loop_step, "simplified": _simplified_step}
+
+
+def _compile_step(name: str) -> float:
+    """Compile (or load) one plant's step in this process (a :data:`_STEPS` name); the seconds it took."""
+    start = time.perf_counter()
+    _STEPS[name]()
+    return time.perf_counter() - start
