@@ -214,27 +214,35 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
 
         pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
         future = pool.submit(_compile_step, step)
+    parts = {}
     try:
-        show(f"the {plant!r} step{' (another process)' if future else ''}, and here the controller's law")
-        compile_controller(controller)
+        show(f"the {type(plant).__name__} step{' (another process)' if future else ''}, and here the controller's law")
+        parts["the law"] = compile_controller(controller)
         show("the reference's check")
-        _legs_for_checks()
+        parts["the reference's check"] = _timed(_legs_for_checks)
         if future is not None:
-            show(f"waiting for the {plant!r} step")
-            future.result()
+            show(f"waiting for the {type(plant).__name__} step")
+            parts["the plant's step (another process)"] = future.result()
         elif step is not None:
-            show(f"the {plant!r} step")
-            _compile_step(step)
+            show(f"the {type(plant).__name__} step")
+            parts["the plant's step"] = _compile_step(step)
         show("the loop (a rehearsal of the run)")
-        rehearse()
+        parts["the loop"] = _timed(rehearse)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
     _remember_run(key)
     seconds = time.perf_counter() - start
     if not quiet:
-        print(f"\r  compiled in {seconds:.0f} s" + " " * 72, file=stream, flush=True)
+        print(f"\r  compiled in {seconds:.0f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items()) + ")"
+              + " " * 24, file=stream, flush=True)
     return seconds
+
+
+def _timed(work: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    work()
+    return time.perf_counter() - start
 
 
 _ANNOUNCED: list[bool] = []
