@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
 from .common import (
@@ -62,17 +63,13 @@ class _StageBar:
             self.bar = None
 
 
-#: the duration [s] of the rehearsal that compiles a run's loop before the run (ten samples at 10 kHz)
-_REHEARSAL = 1e-3
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import time
 
     from ..errors import SimulationDivergedError
     from ..simulation.loop import simulate
     from ..simulation.metrics import PAPER_SPIRAL_WINDOW, metrics
-    from ..simulation.warmup import compile_controller, ensure_warm_for_run
+    from ..simulation.warmup import REHEARSAL, compile_controller, ensure_warm_for_run
 
     _check_simulate(args)
     _announce(args)  # the first-use notice at once: building the run below may already compile
@@ -80,8 +77,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     options = dict(substeps=args.substeps, quantization=args.quantization, noise=args.noise, delay=args.delay,
                    seed=args.seed, failure=_failure(args))
     # this run's kernels (its plant's step, its law, the loop for them), compiled before the clock starts
-    ensure_warm_for_run(controller, plant, lambda: simulate(trajectory, controller, plant, duration=_REHEARSAL,
-                                                            **options), quiet=_quiet(args))
+    rehearsal = functools.partial(simulate, trajectory, controller, plant, duration=REHEARSAL, **options)
+    ensure_warm_for_run(controller, plant, rehearsal, quiet=_quiet(args))
     law_s = compile_controller(controller)  # a law of one's own: compiled (or loaded) before the clock starts
     bar = None
     if not args.quiet and sys.stderr.isatty():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 
 from .common import (
     _CONTROLLERS,
@@ -12,10 +13,10 @@ from .common import (
     _command,
     _compare_name,
     _number,
+    _quiet,
     _run_options,
     _setup,
     _UsageError,
-    _warm,
 )
 
 
@@ -32,6 +33,7 @@ def _check_view(args: argparse.Namespace) -> None:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from ..simulation.loop import simulate
+    from ..simulation.warmup import REHEARSAL, ensure_warm_for_run
     from ..viewer.player import (
         PlaybackOptions,
         build_playback,
@@ -73,9 +75,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
         if args.export:
             check_export_size(options, None, [shown] * len(runs), force=args.force)
         setups = [(c, p, _setup(args, c, p)) for c, p in runs]  # every file and option read before simulating
-        _warm(args)
         for controller_name, plant_name, (_, trajectory, controller, plant) in setups:
             sim_end = min(trajectory.duration, end) if end is not None else None
+            ensure_warm_for_run(controller, plant, partial(simulate, trajectory, controller, plant,
+                                                           duration=REHEARSAL), quiet=_quiet(args))
             print(f"simulating {args.case}: {controller_name} on the {plant_name} plant ...", file=sys.stderr)
             result = simulate(trajectory, controller, plant, duration=sim_end)
             motions.append(Motion.from_result(result, label=f"{controller_name} on {plant_name}"))

@@ -33,7 +33,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 __all__ = ["TARGETS", "warm_up", "is_warm", "announce", "ensure_warm", "cache_folder", "compile_controller",
-           "WarmupReport", "run_key", "ensure_warm_for_run"]
+           "WarmupReport", "run_key", "ensure_warm_for_run", "REHEARSAL"]
 
 #: The groups of kernels, in the order they are compiled, each with the groups it needs compiled before it
 #: (its kernels call theirs: compiling them again in another process would double the work).
@@ -144,6 +144,10 @@ def warm_up(processes: int | None = None, progress: Callable[[int, int, str], No
 
     atomic_write_text(_marker(), json.dumps(_fingerprint()) + "\n")
     return WarmupReport(times, time.perf_counter() - start, processes, folder)
+
+
+#: the duration [s] of a rehearsal (ten samples at 10 kHz): the run over so few samples compiles its loop
+REHEARSAL = 1e-3
 
 
 def run_key(controller, plant) -> str:
