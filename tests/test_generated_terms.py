@@ -177,9 +177,12 @@ def test_a_changed_model_changes_the_terms_as_pinocchio_does(change, rng):
 
 def test_the_python_source_is_the_compiled_function(rng):
     """The generated function run as plain Python (as under NUMBA_DISABLE_JIT) gives the compiled results
-    up to rounding: the same operations in the same order, except that the compiled code may fuse a multiply
-    and an add (fastmath "contract", an FMA rounded once). Each result then differs by at most the rounding
-    bound of the module docstring (n·u of its absolute-value scale, n·u ≲ 1e-14): RTOL of the scale."""
+    (its source compiled by LLVM, r4pin.models._straight_line) up to rounding: the same operations in the same
+    order, except that the compiled code may fuse a multiply and an add (fastmath "contract", an FMA rounded
+    once). Each result then differs by at most the rounding bound of the module docstring (n·u of its
+    absolute-value scale, n·u ≲ 1e-14): RTOL of the scale."""
+    from r4pin._generated import r4_tree_terms
+
     model = r4pin.ClosedLoopModel(R4Params()).model
     data = model.createData()
     p = model_parameters(model)
@@ -188,7 +191,7 @@ def test_the_python_source_is_the_compiled_function(rng):
         cs = trig(q)
         compiled, python = np.empty(9), np.empty(9)
         reduced_terms(p, q, cs, v, s, a0, compiled)
-        reduced_terms.py_func(p, q, cs, v, s, a0, python)
+        r4_tree_terms.reduced_terms.py_func(p, q, cs, v, s, a0, python)
         scale_m, scale_h = scales(model, data, q, v, s, a0)
         scale = np.concatenate([[scale_m[i, j] for i, j in UPPER], scale_h])
         assert np.all(np.abs(python - compiled) <= RTOL * scale)

@@ -20,10 +20,10 @@ import numpy as np
 from numba import njit
 
 from .. import _sym3
-from .._generated.r4_tree_terms import reduced_terms
 from ..robot import legs
 from ..robot.legs import INVERSE_LIMIT
 from . import integrators, tree
+from .compiled_terms import reduced_terms
 
 __all__ = ["terms", "acceleration", "rk4_steps", "new_work", "TERMS_SIZE"]
 

@@ -40,9 +40,9 @@ from .._generated.r4_tree_terms import (
     NV,
     PARAMETERS_PER_JOINT,
     Q_ROWS,
-    reduced_terms,
 )
 from ..errors import InvalidInputError, ModelFileError
+from .compiled_terms import reduced_terms
 
 __all__ = ["reduced_terms", "model_parameters", "r4_topology_mismatch", "N_PARAMETERS", "JOINTS", "Q_ROWS", "CS_ROWS",
            "PARAMETERS_PER_JOINT"]

@@ -1,5 +1,7 @@
 """Measure the generated kernel: first-use compile time (cold numba cache), warm-cache load
-time, cost per call from numba and from Python, agreement with ClosedLoopModel.
+time, cost per call from numba and from Python, agreement with ClosedLoopModel. Each for the function r4pin
+runs (r4pin.models.tree_terms.reduced_terms: the generated source compiled by LLVM directly,
+r4pin.models._straight_line) and for the generated function typed and compiled by numba.
 
     .venv/bin/python tools/codegen/measure.py [--states 1000]
 
@@ -18,10 +20,13 @@ import time
 import numpy as np
 
 FIRST_USE = """
+import sys
 import time
 t0 = time.perf_counter()
 import numpy as np
 from r4pin.models.tree_terms import N_PARAMETERS, reduced_terms
+if sys.argv[1] == "numba":
+    from r4pin._generated.r4_tree_terms import reduced_terms
 t1 = time.perf_counter()
 reduced_terms(np.zeros(N_PARAMETERS), np.zeros(15), np.zeros((15, 2)), np.zeros(15), np.zeros((15, 3)), np.zeros(15),
               np.empty(9))
@@ -30,20 +35,29 @@ print(f"{t1 - t0:.3f} {t2 - t1:.3f}")
 """
 
 
-def first_use(cache_dir: str) -> tuple[float, float]:
-    """(import time, first-call time) [s] in a fresh interpreter whose numba cache is cache_dir."""
+VARIANTS = {"llvm": "r4pin's (the source compiled by LLVM)", "numba": "typed by numba"}
+
+
+def first_use(cache_dir: str, variant: str) -> tuple[float, float]:
+    """(import time, first-call time) [s] of a VARIANTS key in a fresh interpreter whose numba cache is
+    cache_dir."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run([sys.executable, "-c", FIRST_USE], env=env, check=True, capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-c", FIRST_USE, variant], env=env, check=True, capture_output=True,
+                         text=True)
     imported, called = out.stdout.split()
     return float(imported), float(called)
 
 
-def per_call(repeats: int = 200_000) -> tuple[float, float]:
-    """(µs per call from an njit loop, µs per call from Python) at one assembled state."""
+def per_call(variant: str, repeats: int = 200_000) -> tuple[float, float]:
+    """(µs per call from an njit loop, µs per call from Python) of a VARIANTS key at one assembled state."""
     from numba import njit
 
     import r4pin
-    from r4pin.models.tree_terms import model_parameters, reduced_terms
+    from r4pin._generated import r4_tree_terms
+    from r4pin.models import tree_terms
+    from r4pin.models.tree_terms import model_parameters
+
+    reduced_terms = tree_terms.reduced_terms if variant == "llvm" else r4_tree_terms.reduced_terms
 
     @njit
     def loop(p, q, cs, v, s, a0, out, n):
@@ -103,13 +117,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=1000, help="states per plant variant for the agreement")
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as cache:
-        imported, compiled = first_use(cache)
-        print(f"cold cache: import {imported:.2f} s, first call (compile) {compiled:.1f} s")
-        imported, loaded = first_use(cache)
-        print(f"warm cache: import {imported:.2f} s, first call (load) {loaded:.2f} s")
-    numba_us, python_us = per_call()
-    print(f"per call: {numba_us:.2f} µs from numba, {python_us:.2f} µs from Python")
+    for variant, name in VARIANTS.items():
+        with tempfile.TemporaryDirectory() as cache:
+            imported, compiled = first_use(cache, variant)
+            print(f"{name}: cold cache: import {imported:.2f} s, first call (compile) {compiled:.1f} s")
+            imported, loaded = first_use(cache, variant)
+            print(f"{name}: warm cache: import {imported:.2f} s, first call (load) {loaded:.2f} s")
+        numba_us, python_us = per_call(variant)
+        print(f"{name}: per call: {numba_us:.2f} µs from numba, {python_us:.2f} µs from Python")
     for name, value in agreement(args.states).items():
         print(f"agreement {name}: {value:.1e}")
     return 0
