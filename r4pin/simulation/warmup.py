@@ -217,13 +217,22 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
         import multiprocessing
 
         pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        future = pool.submit(_compile_step, step)
+        future = pool.submit(_compile_for_a_run, step)
     parts = {}
     try:
-        show(f"the {type(plant).__name__} step{' (another process)' if future else ''}, and here the controller's law")
+        # The order shares the work out: the other process compiles the legs at level VELOCITY and the forward
+        # kinematics (which the reference's check and the law call), then the plant's step; this one meanwhile
+        # the legs at the other levels, then the reference's check and the law (the other process's kernels
+        # loaded from the cache by then), then the loop, which needs everything.
+        show(f"the {type(plant).__name__} step{' (another process)' if future else ''}; here the reference's check")
+        start_check = time.perf_counter()
+        if future is not None:
+            for level in ("RATES", "IK", "JACOBIAN"):
+                _legs_at_level(level)
+        _legs_for_checks()
+        parts["the reference's check"] = time.perf_counter() - start_check
+        show("the controller's law")
         parts["the law"] = compile_controller(controller)
-        show("the reference's check")
-        parts["the reference's check"] = _timed(_legs_for_checks)
         if future is not None:
             show(f"waiting for the {type(plant).__name__} step")
             parts["the plant's step (another process)"] = future.result()
@@ -487,4 +496,33 @@ def _compile_step(name: str) -> float:
     """Compile (or load) one plant's step in this process (a :data:`_STEPS` name); the seconds it took."""
     start = time.perf_counter()
     _STEPS[name]()
+    return time.perf_counter() - start
+
+
+def _legs_at_level(level: str) -> None:
+    """The four legs' kernel of one level (r4pin.robot.legs: "VELOCITY", "RATES", ...), as compiled code calls
+    it (legs.point at a constant level)."""
+    import numpy as np
+
+    from ..robot import legs
+    from ..robot.params import R4Params
+
+    p = R4Params()
+    x = np.array([p.home])
+    legs.Legs(p).evaluate(x, x * 0.1, level=getattr(legs, level))
+
+
+def _compile_for_a_run(step: str) -> float:
+    """In the second process of :func:`ensure_warm_for_run`: the legs at VELOCITY and the forward kinematics
+    (what a controller's plate estimate and joint reference call), then the plant's step; the seconds it took."""
+    import numpy as np
+
+    from ..robot import kinematics
+    from ..robot.params import R4Params
+
+    start = time.perf_counter()
+    _legs_at_level("VELOCITY")
+    p = R4Params()
+    kinematics.forward_kinematics(kinematics.inverse_kinematics(np.array(p.home), p), p)
+    _STEPS[step]()
     return time.perf_counter() - start
