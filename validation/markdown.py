@@ -1,20 +1,20 @@
-"""report.md from summary.json: every number shown comes from the summary."""
+"""report.md from summary.json: every number shown comes from the summary. This module writes the headline
+findings, sections 2 and 3 (the paper's tables beside simulation, robustness) and the order of the sections;
+each other section's text is its own folder's (sections 1 and 4: models/models_markdown.py, 6:
+identification/identification_markdown.py, ...), the shared number formats text.py's."""
 
 from __future__ import annotations
 
+from .identification.identification_markdown import render_identification
+from .models.models_markdown import (  # noqa: F401 (SMALL_DENOMINATOR, _largest_relative_errors: read here too)
+    SMALL_DENOMINATOR,
+    _largest_relative_errors,
+    render_fidelity,
+    render_mujoco,
+)
+from .text import _f, _find, _pct, _peaks
+
 __all__ = ["render"]
-
-
-def _f(v, d=2):
-    return "—" if v is None else f"{v:.{d}f}"
-
-
-def _peaks(p, d=2):
-    return f"[{_f(p[0], d)}, {_f(p[1], d)}]"
-
-
-def _pct(v):
-    return "—" if v is None else f"{v:.1f} %"
 
 
 def render(s: dict, timing: dict) -> str:
@@ -58,107 +58,7 @@ def render(s: dict, timing: dict) -> str:
     add("")
 
     # ------------------------------------------------------------------ 1. fidelity
-    add("## 1. What the simplified model gives up")
-    add("")
-    add("The closed-loop model (`ClosedLoopModel`: uniform-rod forearms on universal joints, arm rods, rotor "
-        "armature, the four loops closed by Pinocchio's constraint dynamics) against the paper's mass split "
-        "(eq. 1/7), with Itot = 0.012 (the paper's value and Kffa) and 0.0093 (what Table 2 implies). "
-        "Gravity is off in both unless stated.")
-    add("")
-    add("### 1.1 Cartesian mass matrix")
-    add("")
-    g = fid["mass_matrix"]["grid"]
-    add(f"Relative error ‖M_s − M_cl‖₂ / ‖M_cl‖₂ on a {g['n']}×{g['n']} x–y grid inside the workspace cylinder "
-        f"(radius {g['radius']} m) at z = {', '.join(str(h) for h in g['heights'])} m.")
-    add("")
-    add("| model | z [m] | min | mean | max | eigenvalues of M over the grid [kg] |")
-    add("|---|---|---|---|---|---|")
-    cl = fid["mass_matrix"]["closed-loop"]["eigenvalue_range"]
-    for label, data in fid["mass_matrix"].items():
-        if label in ("closed-loop", "grid"):
-            continue
-        eig = data["eigenvalue_range"]
-        for i, (z, e) in enumerate(data["relative_error"].items()):
-            eig_text = f"{_f(eig[0], 3)} – {_f(eig[1], 3)}" if i == 0 else ""
-            add(f"| simplified, Itot {label} | {z} | {_pct(100 * e['min'])} | {_pct(100 * e['mean'])} | "
-                f"{_pct(100 * e['max'])} | {eig_text} |")
-    add(f"| closed loop | all | | | | {_f(cl[0], 3)} – {_f(cl[1], 3)} |")
-    add("")
-    add(f"![mass-matrix error maps]({fid['figures']['mass_matrix_error_maps']})")
-    add("")
-    add(f"![eigenvalues]({fid['figures']['eigenvalue_profile']})")
-    add("")
-    acc = fid["acceleration"]
-    add("### 1.2 Forward dynamics")
-    add("")
-    add(f"Relative plate-acceleration error ‖ẍ_s − ẍ_cl‖ / ‖ẍ_cl‖ over {acc['n']} seeded random states (workspace "
-        f"cylinder, speed up to {acc['max_speed']} m/s) and torques (uniform in ±{acc['max_torque']} N·m per motor; "
-        f"seed {acc['seed']}).")
-    add("")
-    add("| simplified model | against | mean | median | 95th percentile | max |")
-    add("|---|---|---|---|---|---|")
-    for label, rows in acc["models"].items():
-        for key, name in (("vs_closed_loop_no_gravity", "closed loop, no gravity"),
-                          ("vs_closed_loop_with_gravity", "closed loop with gravity")):
-            st = rows[key]
-            add(f"| Itot {label} | {name} | {_pct(100 * st['mean'])} | {_pct(100 * st['median'])} | "
-                f"{_pct(100 * st['p95'])} | {_pct(100 * st['max'])} |")
-    add("")
-    if "largest" in acc:
-        add(_largest_relative_errors(acc))
-        add("")
-    add(f"![acceleration error]({fid['figures']['acceleration_error_cdf']})")
-    add("")
-    add("### 1.3 The torque each model demands along the case studies")
-    add("")
-    add("Inverse dynamics at the reference. The closed-loop torque is the minimum-norm solution; eq. (12) is another "
-        "particular solution of the redundant system, so it is compared through its minimum-norm part (its "
-        "projection on range(Jm), the only part that moves the plate); its null-space (internal-load) component "
-        "is listed apart.")
-    add("")
-    add("| case | simplified model | max abs difference per motor [N·m] | RMS difference per motor [N·m] | "
-        "max / peak closed-loop torque | eq. 12 null-space component, max [N·m] |")
-    add("|---|---|---|---|---|---|")
-    for case, data in fid["torque"].items():
-        for label, row in data["models"].items():
-            add(f"| {case} (peak {data['peak_closed_loop']:.1f} N·m) | Itot {label} | "
-                f"{', '.join(_f(x) for x in row['max_abs_per_motor'])} | "
-                f"{', '.join(_f(x) for x in row['rms_per_motor'])} "
-                f"| {_pct(100 * row['max_abs_over_peak'])} | {_f(row['null_component_max'])} |")
-    add("")
-    add(f"![torques, pick-and-place]({fid['figures']['torque_pick_and_place']})")
-    add("")
-    add(f"![torques, spiral]({fid['figures']['torque_spiral_window']})")
-    add("")
-    add("### 1.4 Equivalent Mtot and Itot")
-    add("")
-    add("The values of the simplified form Mtot·I + Itot·JmᵀJm that fit the closed-loop model best (least squares): "
-        "on its mass matrix over the workspace, and on the plate-moving torque Jmᵀ·τ = Mtot·ẍ + Itot·Jmᵀ·q̈ along each "
-        "case study (gravity off).")
-    add("")
-    add("| source | Mtot [kg] | Itot [kg·m²] | relative residual |")
-    add("|---|---|---|---|")
-    add(f"| paper (eq. 7, Table 3) | {PAPER_MTOT_TEXT} | 0.012 | |")
-    add("| Table 2 (mass split) | 0.33 | 0.0093 | |")
-    for key, name in (("mass_matrix", "fit: mass matrix over the workspace"),
-                      ("pick-and-place", "fit: torques along the pick-and-place"),
-                      ("spiral", "fit: torques along the spiral")):
-        row = fid["fit"].get(key)
-        if row:
-            add(f"| {name} | {_f(row['mtot'], 4)} | {_f(row['itot'], 5)} | {_pct(100 * row['relative_residual'])} |")
-    add("")
-    add("### 1.5 Gravity")
-    add("")
-    add("| case | peak gravity torque [N·m] | peak dynamic torque, no gravity [N·m] | share |")
-    add("|---|---|---|---|")
-    for case, row in fid["gravity_share"].items():
-        add(f"| {case} | {_f(row['peak_gravity'])} | {_f(row['peak_dynamic'])} | {_pct(100 * row['share'])} |")
-    add("")
-    add(f"The tie between the models (docs/model.md §2.3) holds: with dumbbell forearms, no gravity and no "
-        f"friction, the closed-loop model reproduces the simplified one with Itot = 0.0093 to "
-        f"{fid['dumbbell_tie_max_relative']:.1e} (relative, "
-        "50 random states). Everything above is therefore what the forearms' own inertia and the 0.012 value cost.")
-    add("")
+    L += render_fidelity(fid)
 
     # ------------------------------------------------------------------ 2. reproduction
     add("## 2. The paper's Tables 4 and 5 beside simulation")
@@ -244,7 +144,7 @@ def render(s: dict, timing: dict) -> str:
         "(+0.2, −0.1, 0, +0.15) mm while the controller assumes the nominal ones.")
     add("")
     if "mujoco" in s:  # section 4
-        for line in _mujoco_section(s["mujoco"], v):
+        for line in render_mujoco(s["mujoco"], v):
             add(line)
     if "capability" in s:  # section 5
         from .capability.capability_markdown import render_capability
@@ -255,7 +155,7 @@ def render(s: dict, timing: dict) -> str:
 
         L += render_failure(s["failure"], number="5.6")
     if "identification" in s:  # section 6
-        L.extend(_identification(s))
+        L.extend(render_identification(s))
     if "timing" in s:  # section 7
         from .timing.timing_markdown import render_timing
 
@@ -285,75 +185,6 @@ def render(s: dict, timing: dict) -> str:
     add("")
     return "\n".join(L)
 
-
-PAPER_MTOT_TEXT = "0.33"
-
-
-#: A column's largest relative error is put down to its denominator when the closed-loop acceleration there is
-#: below this fraction of the sample's median acceleration.
-SMALL_DENOMINATOR = 0.1
-
-
-def _range(values, scale=100.0, digits=0) -> str:
-    lo, hi = scale * min(values), scale * max(values)
-    return f"{lo:.{digits}f}" if round(lo, digits) == round(hi, digits) else f"{lo:.{digits}f}–{hi:.{digits}f}"
-
-
-def _largest_relative_errors(acc: dict) -> str:
-    """What the max column's largest relative errors are: where each sits (a small closed-loop acceleration in
-    the denominator, or not), and the largest errors against the median acceleration instead."""
-    rows = [(label, key, d) for label, per in acc["largest"].items() for key, d in per.items()]
-    median = rows[0][2]["closed_loop_norm_median"]
-    small = [(label, key, d) for label, key, d in rows if d["closed_loop_norm_at_max"] < SMALL_DENOMINATOR * median]
-    paper = [d["max_over_median_norm"] for label, _, d in rows if label.split()[0] == "0.012"]
-    table2 = [d["max_over_median_norm"] for label, _, d in rows if label.split()[0] != "0.012"]
-    against_median = (f"Measured against the median acceleration ({median:.0f} m/s²) instead of each state's own, the "
-                      f"largest error is {_range(paper)} % for Itot 0.012 and {_range(table2)} % for Itot 0.0093.")
-    if not small:
-        at = [d["closed_loop_norm_at_max"] for _, _, d in rows]
-        return (f"Each column's largest relative error sits at an ordinary acceleration ({_range(at, 1.0)} m/s² "
-                f"against a median of {median:.0f} m/s²): it is a model error, not a small denominator. "
-                + against_median)
-    maxima = ", ".join(f"{100 * acc['models'][label][key]['max']:.0f} %" for label, key, _ in small)
-    at = [d["closed_loop_norm_at_max"] for _, _, d in small]
-    return (f"The largest relative errors of the max column ({maxima}) come from near-zero accelerations in the "
-            f"denominator, not from larger model errors: at those states the closed-loop acceleration is "
-            f"{_range(at, 1.0, 1)} m/s², against a median of {median:.0f} m/s² over the sample. " + against_median)
-
-
-def _mujoco_section(mj: dict, versions: dict, number: int = 4) -> list[str]:
-    """Section 4: MuJoCo (soft closures) against the closed-loop model, from summary["mujoco"]."""
-    out = [f"## {number}. MuJoCo cross-check", ""]
-    if not mj.get("available"):
-        return out + [f"Not run: {mj.get('reason', 'MuJoCo is not available')}. "
-                      "`validation/models/mujoco_crosscheck.py` has the full cross-check.", ""]
-    soft, proj, run = mj["acceleration_soft"], mj["acceleration_projected"], mj["open_loop_run"]
-    out.append(f"The same robot as MJCF (`r4pin export mjcf`, MuJoCo {versions.get('mujoco', '?')}: the loops as "
-               "`<connect>` equality constraints at MuJoCo's stiffest impedance, contacts off, the thin rods given "
-               "1e-6 of their perpendicular inertia about their axis, which MuJoCo needs) against "
-               f"`ClosedLoopModel`, gravity on, over {mj['states']} random states (workspace cylinder, ẋ ~ N(0, 2) "
-               "m/s, τ ~ N(0, 20) N·m). MuJoCo's closures are soft, so its raw plate acceleration is off by a "
-               "closure-force error that no motion of the mechanism feels; projected on the mechanism's motions it "
-               "is the rigid answer.")
-    out.append("")
-    out.append("| quantity | median | 95th percentile | max |")
-    out.append("|---|---|---|---|")
-    out.append(f"| ‖ẍ_MuJoCo − ẍ‖ / ‖ẍ‖, raw `d.qacc` (soft closures) | {soft['median']:.1e} | {soft['p95']:.1e} | "
-               f"{soft['max']:.1e} |")
-    out.append(f"| the same, `d.qacc` projected on the mechanism | {proj['median']:.1e} | {proj['p95']:.1e} | "
-               f"{proj['max']:.1e} |")
-    out.append("")
-    out.append(f"Tree mass matrix (MuJoCo's `d.M` against Pinocchio's CRBA plus armature, by joint name): "
-               f"{mj['mass_matrix_max_relative']:.1e} relative at most over {mj['mass_matrix_states']} states (the "
-               f"rods' axial inertia). A {run['duration_s']:g} s open-loop run along a "
-               f"{run['peak_acceleration_g']:.1f} G quintic move under the closed-loop model's inverse-dynamics "
-               f"torques, {run['integrator']} at 10 kHz in both: the plate positions differ by "
-               f"{1e9 * run['max_position_difference_m']:.1f} nm at most, and MuJoCo's loops stay closed to "
-               f"{1e9 * run['max_closure_residual_m']:.1f} nm. "
-               "`python validation/models/mujoco_crosscheck.py` prints the full cross-check (sensitivities, "
-               "integrators, step costs).")
-    out.append("")
-    return out
 
 _PLANT_RANK = {"closed-loop": 0, "simplified": 1}
 _CONTROLLER_RANK = {"pid": 0, "dual-space": 1, "computed-torque": 2, "joint-pid": 3}
@@ -385,21 +216,6 @@ def _window_text(s, case):
             w = row["metrics"]["window_s"]
             return f"[{w[0]:.2f}, {w[1]:.2f}] s"
     return "?"
-
-
-def _find(s, case, controller, plant, kffa=0.012, itot=0.012):
-    for row in s["reproduction"].values():
-        sp = row["spec"]
-        if (sp["case"], sp["controller"], sp["plant"]) != (case, controller, plant):
-            continue
-        if controller != "pid" and (sp["kffa"] is None) != (kffa is None):
-            continue
-        if controller != "pid" and kffa is not None and abs(sp["kffa"] - kffa) > 1e-6:
-            continue
-        if plant == "simplified" and abs(sp["plant_itot"] - itot) > 1e-6:
-            continue
-        return row["metrics"]
-    return None
 
 
 def _label(models: dict, itot: str) -> str:
@@ -484,134 +300,3 @@ def _differences(s, case):
                    "reference is only described as 'maximum height 5 cm', so its Z profile (docs/model.md §5) is an "
                    "assumption that the Z comparison inherits.")
     return out
-
-
-# ---------------------------------------------------------------------------------------------- 4. identification
-def _pm(v, sd, d=4):
-    return f"{v:.{d}g} ± {sd:.2g}"
-
-
-def _identification(s) -> list[str]:
-    """Section 4: the robot identified from simulated encoder and torque records (summary key "identification")."""
-    d = s["identification"]
-    cfg, ex, base = d["config"], d["excitation"], d["base"]
-    ia, di = d["idim"], d["didim"]
-    fr = cfg["friction"]
-    proc = cfg["processing"]
-    L = ["## 6. Identifying the robot from its encoders and motor torques", ""]
-    add = L.append
-    friction = ("no friction" if fr is None else
-                f"motor friction b = {', '.join(f'{v:g}' for v in fr['viscous'])} N·m·s/rad and τ_c = "
-                f"{', '.join(f'{v:g}' for v in fr['coulomb'])} N·m (tanh, ω_c = {fr['coulomb_velocity']:g} rad/s)")
-    quant = cfg["quantization"]
-    kappa = f"κ of the {ex['design_form']} regressor {ex['initial_condition_number']:.3g}"
-    if ex["condition_number"] < 0.99 * ex["initial_condition_number"]:
-        design = (f"whose coefficients minimise the condition number ({kappa} → {ex['condition_number']:.3g}; "
-                  f"SLSQP, {ex['iterations']} iterations{'' if ex['success'] else ', its limit'}; the feedforward "
-                  f"torque peaks at {100 * ex['torque_usage']:.1f} % of Γmax)")
-    else:  # say so: SLSQP stopped without improving on its seeded start (or left the workspace and was undone)
-        design = (f"with seeded coefficients: the optimiser (SLSQP, {ex['iterations']} iterations"
-                  f"{'' if ex['success'] else ', not converged'}) did not improve on them ({kappa})")
-    add("The \"real robot\" is the closed-loop plant (rod forearms, gravity) with "
-        f"{friction}, driven by dual-space (Table 3, Kffa 0.012) along a Fourier excitation of {ex['duration']:g} s "
-        f"({cfg['harmonics']} harmonics of {cfg['frequency']:g} Hz, at rest at both ends, inside the workspace "
-        f"cylinder; peak {ex['peak_speed']:.2f} m/s, {ex['peak_acceleration'] / 9.81:.1f} G) {design}. "
-        "Recorded as a controller records it: encoder readings "
-        f"({'ideal' if quant is None else f'{quant} counts a turn'}) and commanded torques plus Gaussian noise of "
-        f"{cfg['torque_noise']:g} N·m, at 10 kHz. Processing: forward kinematics of the readings, zero-phase "
-        f"Butterworth (order {proc['order']}, {proc['cutoff']:g} Hz) of positions and torques, central differences, "
-        f"decimation by {proc['decimation']}, {proc['edge']:g} s dropped at each end. Only Jmᵀ·τ (three equations a "
-        "sample) carries dynamics. Form (a) is the paper's Mtot·(ẍ − g⃗) + Itot·Jmᵀ·q̈ − Ga·Jmᵀ·cos q (+ friction); "
-        "form (b) the closed-loop model's bodies through Pinocchio's joint-torque regressor projected on the plate "
-        f"coordinates: {base['rank']} base parameters of {base['parameters']} (QR in the columns' own order, κ "
-        f"{base['condition_number_random_states']:.0f} over random states).")
-    add("")
-    add("### 6.1 Form (a): Mtot, Itot, gravity, friction")
-    add("")
-    add("Form (a) is exact for dumbbell forearms, so its ground truth is that robot's (Table 2's mass split); for the "
-        "rod robot it is an approximation whose best values depend on the motion (section 1.4).")
-    add("")
-    add("| parameter | truth (dumbbell) | IDIM, dumbbell | DIDIM, dumbbell | IDIM, rod | DIDIM, rod |")
-    add("|---|---|---|---|---|---|")
-    a, da, ar, dr = ia["realistic"]["form_a_dumbbell"], di["form_a_dumbbell"], ia["realistic"]["form_a_rod"], \
-        di["form_a_rod"]
-    for i, n in enumerate(ia["form_a_names"]):
-        add(f"| {n} | {a['truth'][i]:.4g} | {_pm(a['theta'][i], a['std'][i])} | {_pm(da['theta'][i], da['std'][i])} "
-            f"| {_pm(ar['theta'][i], ar['std'][i])} | {_pm(dr['theta'][i], dr['std'][i])} |")
-    add("")
-    add(f"Largest error over the largest parameter: {a['max_error_over_max_truth']:.1e} (IDIM) and "
-        f"{da['max_error_over_max_truth']:.1e} (DIDIM) on the realistic data; "
-        f"{ia['ideal']['form_a_dumbbell']['max_error_over_max_truth']:.1e} from ideal data (the simulator's own "
-        "state and acceleration). DIDIM's torque error over its iterations: "
-        f"{', '.join(f'{100 * v:.2f} %' for v in da['torque_error'])} (dumbbell), "
-        f"{', '.join(f'{100 * v:.2f} %' for v in dr['torque_error'])} (rod). Units: kg, kg·m², N·m, N·m·s/rad, N·m; "
-        "± one standard deviation from the weighted least squares, by Newey–West over "
-        f"{ia['correlation_lags']} samples (the filtered residuals' correlation length, 2/f_c).")
-    add("")
-    add("### 6.2 Form (b): the closed-loop model's base parameters")
-    add("")
-    b_ideal, b_real = ia["ideal"]["form_b"], ia["realistic"]["form_b"]
-    add(f"Ideal data: largest error {b_ideal['max_error_over_max_truth']:.1e} of the largest base parameter "
-        f"(κ {b_ideal['condition_number']:.3g}). Realistic data: {b_real['max_error_over_max_truth']:.2e} "
-        f"(κ {b_real['condition_number']:.3g}, relative residual {100 * b_real['relative_residual']:.2f} %). "
-        "The eight largest base parameters (each a combination of body parameters):")
-    add("")
-    add("| base parameter | truth | estimate (realistic) | error / std |")
-    add("|---|---|---|---|")
-    truth = b_real["truth"]
-    for i in sorted(range(len(truth)), key=lambda k: -abs(truth[k]))[:8]:
-        err = (b_real["theta"][i] - truth[i]) / b_real["std"][i]
-        add(f"| {base['combinations'][i]} | {truth[i]:.4g} | {_pm(b_real['theta'][i], b_real['std'][i])} | "
-            f"{err:.1f} |")
-    add("")
-    add("### 6.3 Cross-validation, payload, internal load")
-    add("")
-    cv = d["cross_validation"]
-    labels = {"form_b": "form (b), IDIM", "form_a_idim": "form (a), IDIM (rod)",
-              "form_a_didim": "form (a), DIDIM (rod)", "form_a_truth_mass_split": "form (a) at Table 2's values"}
-    add("Plate-moving torque Jmᵀ·τ predicted on a second (random) trajectory, not used for identification:")
-    add("")
-    add("| model | relative error | RMS error x, y, z [N] |")
-    add("|---|---|---|")
-    for k, v in cv.items():
-        rms = ", ".join(f"{e:.3f}" for e in v["rms_per_axis"])
-        add(f"| {labels.get(k, k)} | {_pct(100 * v['relative'])} | {rms} |")
-    add("")
-    pl, pr = d["payload"], d["preload"]
-    add(f"Payload: {pl['truth']:g} kg on the plate (the plant's plate mass + payload: a point mass on a translating "
-        f"plate adds its mass only). Recovered with the robot known: {_pm(*pl['form_b_known_robot'])} kg (form b), "
-        f"{_pm(*pl['form_a_known_robot'])} kg (form a); as the change of Mtot between two identifications: "
-        f"{_pm(*pl['form_a_mtot_difference'])} kg.")
-    add("")
-    add(f"Internal load: τ along null(Jmᵀ) loads the legs against each other and moves nothing, so no rigid model "
-        f"can see it. A preload of {pr['preload']:g} N·m in the controller changes the recorded torques by "
-        f"{pr['torque_change_rms']:.2f} N·m (RMS) but Jmᵀ·τ by {pr['lhs_change_rms']:.1e} N (the preload's leak "
-        "through the estimated Jm), and the estimates by at most "
-        f"{pr['form_a_max_change_over_std']:.2f} (form a) and {pr['form_b_max_change_over_std']:.2f} (form b) "
-        "standard deviations.")
-    add("")
-    sp = d.get("spiral")
-    if sp:
-        add("### 6.4 The identified feedforward on the spiral")
-        add("")
-        add("Closed-loop plant (no friction, as in section 2), spiral, X axis, t ∈ [10.46, 10.64] s.")
-        add("")
-        add("| controller | Kffc [kg] | Kffa [kg·m²] | RMSE [mm] | error peaks [mm] |")
-        add("|---|---|---|---|---|")
-        case = "spiral-quick" if s["quick"] else "spiral"
-        for kffa, text in ((0.012, "paper"), (0.0093, "Table 2")):
-            m = _find(s, case, "dual-space", "closed-loop", kffa=kffa)
-            if m:
-                add(f"| dual-space ({text}, section 2) | 0.33 | {kffa} | {_f(m['rmse_mm'][0], 3)} | "
-                    f"{_peaks(m['error_peaks_mm'][0])} |")
-        for key, text in (("dual_space_idim", "dual-space, IDIM form (a)"), ("dual_space_didim",
-                                                                                  "dual-space, DIDIM form (a)")):
-            r = sp[key]
-            add(f"| {text} | {r['kffc']:.4f} | {r['kffa']:.5f} | {_f(r['rmse_mm'][0], 3)} | "
-                f"{_peaks(r['error_peaks_mm'])} |")
-        r = sp["computed_torque_didim"]
-        add(f"| computed torque on the DIDIM model | | | {_f(r['rmse_mm'][0], 3)} | {_peaks(r['error_peaks_mm'])} |")
-        add("")
-    add(f"![cross-validation]({d['figure']})")
-    add("")
-    return L

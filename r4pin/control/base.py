@@ -24,6 +24,11 @@ The blocks' state lives in :attr:`Controller.state` (laid out in
 :meth:`Controller.reset` clears both. Before a run the simulator calls the
 optional hook :meth:`Controller.prepare` with every sample instant and the
 whole reference.
+
+What a controller hands out (:class:`ControllerKernel`, :class:`PlateEstimate`, :class:`JointReference`) is
+declared in :mod:`.records`, the checks of its arguments in :mod:`.arguments`, the kernels that run its
+blocks from Python (compute()'s checked call, measure(), distribute()) in :mod:`.checked`; this module
+exports their names.
 """
 
 from __future__ import annotations
@@ -32,8 +37,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import config, njit
-from numba import types as nbt
 
 from .. import _sym3
 from .._validate import array, describe, finite_result, real, vector, whole
@@ -43,83 +46,29 @@ from ..robot.legs import INVERSE_LIMIT, Legs
 from ..robot.params import N_LEGS, R4Params, robot
 from ..trajectories import TrajectorySample
 from ..trajectories.base import as_reference, reference_vectors
-from . import blocks
 from . import laws as L
 from . import state as S
+from .arguments import _NOT_PLAIN, MODEL_NAMES, _plain, _resolve_model, check_gain
 from .blocks import FK_ITERATIONS, FK_TOLERANCE, MEASURED, NO_MODEL, REFERENCE
+
+# (computed_torque and others read compute()'s checks here: base.bad_input, base.OUTPUT, ...)
+from .checked import (  # noqa: F401
+    _CHECKED,
+    ARGUMENT,
+    ARGUMENT_LENGTHS,
+    ARGUMENTS,
+    OUTPUT,
+    _compile_checked,
+    _distribute,
+    _measure,
+    _refused_types,
+    all_finite,
+    bad_input,
+)
+from .records import ControllerKernel, JointReference, PlateEstimate
 
 __all__ = ["Controller", "PlateEstimate", "JointReference", "ControllerKernel", "check_gain", "FK_TOLERANCE",
            "FK_ITERATIONS", "MEASURED", "REFERENCE"]
-
-
-class ControllerKernel(NamedTuple):
-    """What a compiled run needs of a controller (see r4pin.simulation.sampled_loop).
-
-    Attributes:
-        law: the compiled law (r4pin.control.laws.compile_law).
-        gains: (n,) its parameters (``law_gains()``).
-        memory: (m,) its own state, updated in place by the run (the controller's :attr:`Controller.memory`).
-        context: the blocks' context (r4pin.control.laws.LawContext; its state is the controller's
-            :attr:`Controller.state`, updated in place).
-        reads_joint_reference: the run may hand the law the pre-run check's joint reference.
-        name: the law's ``module:qualname``.
-    """
-
-    law: object
-    gains: np.ndarray
-    memory: np.ndarray
-    context: L.LawContext
-    reads_joint_reference: bool
-    name: str
-
-
-class PlateEstimate(NamedTuple):
-    """What the controller knows of the plate at one sample (nominal geometry).
-
-    Attributes:
-        x: (3,) x_m = FK(q_m) [m], least squares over the four encoders.
-        jm: (4, 3) inverse Jacobian Jm(x_m) [rad/m].
-        h: (3, 4) H = Jm⁺ at x_m [m/rad] (eq. 3).
-        xdot: (3,) ẋ_m = (x_m,k − x_m,k−1)/Ts [m/s], the backward difference (zero at the first sample).
-    """
-
-    x: np.ndarray
-    jm: np.ndarray
-    h: np.ndarray
-    xdot: np.ndarray
-
-
-class JointReference(NamedTuple):
-    """The reference mapped to joint space at one sample (nominal geometry).
-
-    Attributes:
-        q: (4,) q_d = IK(x_d) [rad].
-        qdot: (4,) q̇_d = Jm(x_d)·ẋ_d [rad/s].
-        qddot: (4,) q̈_d = Jm(x_d)·ẍ_d + J̇m(x_d)·ẋ_d [rad/s²], exact at t_k.
-        jm: (4, 3) Jm(x_d) [rad/m].
-    """
-
-    q: np.ndarray
-    qdot: np.ndarray
-    qddot: np.ndarray
-    jm: np.ndarray
-
-
-def check_gain(value, name: str) -> float:
-    """A gain as a float: any real number >= 0 and finite (r4pin._validate's rules), else InvalidParameterError."""
-    return real(value, f"gain {name}", low=0.0, error=InvalidParameterError)
-
-
-#: the arguments of compute() in the order the checked call names them (the ``leg`` of a NONFINITE status)
-ARGUMENTS = ("q_measured", "reference.position", "reference.velocity", "reference.acceleration")
-#: and their lengths
-ARGUMENT_LENGTHS = (N_LEGS, 3, 3, 3)
-#: the ``leg`` of a NONFINITE status when the inputs were finite but the torque is not (it overflowed)
-OUTPUT = -1
-#: the ``side`` of a NONFINITE status for an argument of compute() (its index in ARGUMENTS is the ``leg``)
-ARGUMENT = 2
-#: the model names a controller's ``model=`` accepts
-MODEL_NAMES = ("simplified", "closed-loop")
 
 
 class _Prepared(NamedTuple):
@@ -513,31 +462,6 @@ class Controller:
         self._legs.raise_for(status, x, leg)
 
 
-# ---------------------------------------------------------------- helpers
-_NOT_PLAIN = object()
-
-
-def _plain(value):
-    """``value`` as plain data (JSON-able numbers, strings, booleans, None, lists and dicts of them; a
-    distribution strategy as its to_dict()), or _NOT_PLAIN."""
-    from .distribution import Strategy
-
-    if isinstance(value, Strategy):
-        return value.to_dict()
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, (int, float)):
-        return value
-    if isinstance(value, np.generic) and np.isrealobj(value):
-        return value.item()
-    if isinstance(value, (list, tuple, np.ndarray)):
-        out = [_plain(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
-        return _NOT_PLAIN if any(v is _NOT_PLAIN for v in out) else out
-    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
-        out = {k: _plain(v) for k, v in value.items()}
-        return _NOT_PLAIN if any(v is _NOT_PLAIN for v in out.values()) else out
-    return _NOT_PLAIN
-
 
 def _class_law(cls):
     """The law a controller class names (its most derived ``law``), unwrapped from a staticmethod, or None."""
@@ -546,162 +470,3 @@ def _class_law(cls):
             value = c.__dict__["law"]
             return value.__func__ if isinstance(value, staticmethod) else value
     return None
-
-
-def _resolve_model(model, params: R4Params):
-    """(the model object, its PlantKernel or None) of a controller's ``model=`` argument."""
-    if model is None:
-        return None, None
-    if isinstance(model, str):
-        if model == "simplified":
-            from ..models.simplified import SimplifiedModel
-
-            model = SimplifiedModel(params)
-        elif model == "closed-loop":
-            from ..models.closed_loop import ClosedLoopModel
-
-            model = ClosedLoopModel(params)
-        else:
-            raise InvalidParameterError(f"model must be one of {list(MODEL_NAMES)} or a model object, got "
-                                        f"{describe(model)}", "model")
-    if not isinstance(getattr(model, "params", None), R4Params) or not callable(getattr(model, "task_space_terms",
-                                                                                          None)):
-        raise InvalidParameterError(f"model must be a task-space model (R4Params params and task_space_terms(x, "
-                                    f"xdot)), got {describe(model)}", "model")
-    make = getattr(model, "kernel", None)
-    return model, (make() if callable(make) else None)
-
-
-def _refused_types(exc: Exception) -> bool:
-    """Whether numba's dispatcher refused the argument types (not an exception raised inside the law)."""
-    text = str(exc)
-    return text.startswith(("No matching definition", "cannot determine Numba type", "Cannot determine Numba type"))
-
-
-# ---------------------------------------------------------------- kernels
-@njit(cache=True)
-def bad_input(q, xd, vd, ad):
-    """The index (in :data:`ARGUMENTS`) of the first of compute()'s arrays of the wrong length (4 for q,
-    3 for the others) or holding NaN or ±inf, or −1."""
-    if len(q) != 4:
-        return 0
-    if len(xd) != 3:
-        return 1
-    if len(vd) != 3:
-        return 2
-    if len(ad) != 3:
-        return 3
-    for i in range(4):
-        if not math.isfinite(q[i]):
-            return 0
-    for i in range(3):
-        if not math.isfinite(xd[i]):
-            return 1
-    for i in range(3):
-        if not math.isfinite(vd[i]):
-            return 2
-    for i in range(3):
-        if not math.isfinite(ad[i]):
-            return 3
-    return -1
-
-
-@njit(cache=True, _nrt=False)
-def all_finite(tau):
-    """True if every entry of ``tau`` is finite."""
-    for i in range(tau.shape[0]):
-        if not math.isfinite(tau[i]):
-            return False
-    return True
-
-
-@njit(cache=True, _nrt=False)
-def _checked(c_address, jit_address, t, q, xd, vd, ad, gains, memory, tau, backup, robot, table, parameters, index,
-             friction, state, work, t0, t1, t2, t3, t4, t5, distribution, scalars):
-    """One sample of ``law`` as compute() runs it (the context given as laws.flat_context's arrays): the status;
-    Γ in ``tau`` and where it failed in the context (blocks.fail). A non-finite argument gives status NONFINITE
-    and its index in ARGUMENTS as the leg (side ARGUMENT); a non-finite Γ gives NONFINITE, leg OUTPUT; on any
-    status other than OK the state and the memory are as they were before the sample (restored from
-    ``backup``). The law is the one at ``c_address``, ``jit_address`` (r4pin.control.laws.CompiledLaw)."""
-    law = L.law_function(c_address, jit_address)
-    ctx = L.context_of(robot, table, parameters, index, friction, state, work, t0, t1, t2, t3, t4, t5, distribution,
-                       scalars)
-    bad = bad_input(q, xd, vd, ad)
-    if bad >= 0:
-        return blocks.fail(ctx, legs.NONFINITE, bad, ARGUMENT, 0.0, 0.0, 0.0)
-    n = state.shape[0]
-    for i in range(n):
-        backup[i] = state[i]
-    for i in range(memory.shape[0]):
-        backup[n + i] = memory[i]
-    L.begin_sample(ctx, tau, _NO_JOINTS_ARRAY, 0)
-    status = law(t, q, xd, vd, ad, gains, memory, ctx, tau)
-    if status == legs.OK and not all_finite(tau):
-        notes = ctx.work[L.OWN, L.NOTES]
-        status = blocks.fail(ctx, legs.NONFINITE, OUTPUT, MEASURED, notes[L.NOTE_X], notes[L.NOTE_X + 1],
-                             notes[L.NOTE_X + 2])
-    if status != legs.OK:
-        for i in range(n):
-            state[i] = backup[i]
-        for i in range(memory.shape[0]):
-            memory[i] = backup[n + i]
-    return status
-
-
-_NO_JOINTS_ARRAY = np.zeros((0, N_LEGS, legs.JOINT_COLUMNS))
-_CHECKED: list = []
-
-
-def _compile_checked():
-    """:func:`_checked` compiled for its one signature (at its first call in a process; numba's cache keeps it)
-    and closed to any other: arguments of other types (a list, a 2-D array) are refused by numba's dispatcher in
-    C (TypeError), then converted or refused with a typed error by compute()."""
-    if not config.DISABLE_JIT:
-        from numba import typeof
-
-        from ..robot.legs import leg_table
-
-        ctx = L.new_context(leg_table(R4Params()), None, np.zeros(S.SIZE), np.zeros(L.DISTRIBUTION_SIZE), 1e-4, 0.0)
-        v, i64 = nbt.float64[::1], nbt.int64
-        _checked.compile((i64, i64, nbt.float64, v, v, v, v, v, v, v, v,
-                          *(typeof(a) for a in L.flat_context(ctx))))
-        _checked.disable_compile()
-    _CHECKED.append(_checked)
-    return _checked
-
-
-@njit(cache=True)
-def _measure(q, robot, state, work, ts, out):
-    """blocks.estimate for Controller.measure (a sample of its own): the status; x_m (3), Jm (4, 3) row by row,
-    H (3, 4) row by row and ẋ_m (3) into ``out`` (30,). NONFINITE (leg −1) for a reading that is not finite."""
-    for i in range(4):
-        if not math.isfinite(q[i]):
-            return blocks._failed(work, legs.NONFINITE, 0, ARGUMENT, 0.0, 0.0, 0.0)
-    work[L.OWN, L.NOTES, L.ESTIMATED] = 0.0
-    status, x, v = blocks.estimate_in(robot, state, work, ts, q)
-    rows, notes, k = work[L.EST_LEGS], work[L.OWN, L.NOTES], L.NOTE_NINV
-    n = ((notes[k], notes[k + 1], notes[k + 2]), (notes[k + 1], notes[k + 3], notes[k + 4]),
-         (notes[k + 2], notes[k + 4], notes[k + 5]))
-    for j in range(3):
-        out[j], out[27 + j] = x[j], v[j]
-    for i in range(4):
-        for j in range(3):
-            out[3 + 3 * i + j] = rows[i, legs.JX + j]
-    for r in range(3):
-        for i in range(4):
-            out[15 + 4 * r + i] = n[r][0] * rows[i, legs.JX] + n[r][1] * rows[i, legs.JY] + n[r][2] * rows[i, legs.JZ]
-    return status
-
-
-@njit(cache=True)
-def _distribute(t, f, tau, backup, work, state, distribution, preload):
-    """blocks.distribute for Controller.distribute: False (the state as it was) if Γ is not finite."""
-    n = state.shape[0]
-    for i in range(n):
-        backup[i] = state[i]
-    blocks.distribute_in(work, state, distribution, preload, t, f, tau)
-    if all_finite(tau):
-        return True
-    for i in range(n):
-        state[i] = backup[i]
-    return False

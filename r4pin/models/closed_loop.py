@@ -30,27 +30,28 @@ motor rows Jm) and a₀ = Ṡ·ẋ, is
     M(x)·ẍ + c(x, ẋ) + g(x) = Jmᵀ·τ,  M = Sᵀ·M_t·S, c + g = Sᵀ·rnea(q, v, a₀),
 
 the counterpart of the simplified model's Mtot·I + Jmᵀ·Itot·Jm.
+
+The motor friction is :mod:`.friction`'s, the fast paths (the compiled stepper and terms of r4pin.models.plant)
+are :mod:`.closed_loop_fast`'s; this module exports their names.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
-from .. import _sym3
-from .._validate import array, as_points, describe, finite_result, flag, path, real
-from ..errors import InvalidInputError, InvalidParameterError, ModelFileError, SingularityError
-from ..robot import legs
+from .._validate import as_points, finite_result, flag, path, real
+from ..errors import InvalidInputError, InvalidParameterError, ModelFileError
 from ..robot.kinematics import null_space, pseudo_inverse
 from ..robot.params import N_LEGS, R4Params, robot
-from . import integrators, tree, tree_dynamics
+from . import closed_loop_fast, tree
+from .closed_loop_fast import _check_finite, rk4_finish, rk4_stage  # noqa: F401
 from .description import default_closures, load_closures, tree_configuration_names, urdf_string
+from .friction import Friction
 from .loop_model import (
     LoopClosedTree,
     batch_forward_dynamics,
@@ -60,7 +61,7 @@ from .loop_model import (
     point_closures,
     read_urdf,
 )
-from .plant import TREE, PlantKernel, SlowPathWarning, no_friction, plant_kernel
+from .plant import TREE, SlowPathWarning, no_friction, plant_kernel
 from .simplified import TaskSpaceTerms
 from .tree import TreeAssembly, TreeState, assemble_tree
 from .tree_terms import model_parameters, r4_topology_mismatch
@@ -77,37 +78,6 @@ __all__ = [
     "closure_drift",
     "read_urdf",
 ]
-
-
-@dataclass(frozen=True)
-class Friction:
-    """Friction at the four motor joints: τ_f = b·q̇ + τ_c·tanh(q̇/ω_c).
-
-    Attributes:
-        viscous: b [N·m·s/rad], one value or four.
-        coulomb: τ_c [N·m], one value or four.
-        coulomb_velocity: ω_c [rad/s], the tanh smoothing of the Coulomb
-            term (a regularised sign, so the dynamics stay smooth).
-    """
-
-    viscous: float | tuple[float, ...] = 0.0
-    coulomb: float | tuple[float, ...] = 0.0
-    coulomb_velocity: float = 1e-3
-
-    def __post_init__(self):
-        for name in ("viscous", "coulomb"):
-            v = array(getattr(self, name), f"friction {name}", error=InvalidParameterError)
-            if v.shape not in ((), (N_LEGS,)) or np.any(v < 0):
-                raise InvalidParameterError(f"friction {name} must be one number or four, >= 0 [SI], got "
-                                            f"{describe(getattr(self, name))}", name)
-        real(self.coulomb_velocity, "coulomb_velocity", low=0.0, low_open=True, unit="rad/s",
-             error=InvalidParameterError)
-
-    def torque(self, qdot: np.ndarray) -> np.ndarray:
-        """Friction torque τ_f(q̇) [N·m] opposing the motor, shape like q̇ (..., 4)."""
-        b = np.asarray(self.viscous, dtype=float)
-        c = np.asarray(self.coulomb, dtype=float)
-        return b * qdot + c * np.tanh(qdot / self.coulomb_velocity)
 
 
 @dataclass(frozen=True)
@@ -403,35 +373,7 @@ class ClosedLoopModel(LoopClosedTree):
         (r4pin.models.tree_dynamics), or, where they do not apply, each stage one compiled call (the stage's
         state, the tree assembled there) and one ``constraintDynamics``; None in a subclass that
         overrides the physics."""
-        kernel = self.kernel()
-        if kernel is not None:
-            return _generated_stepper(kernel, h, substeps, self._assembly.legs)
-        if not self._fast_path_allowed():
-            return None
-        model, data, cmodels, cdatas, prox = self.model, self.data, self._cmodels, self._cdatas, self.prox
-        dynamics, table, asm = pin.constraintDynamics, self._assembly.table, self._assembly
-        q, v, tau_tree, plate = np.zeros(model.nv), np.zeros(model.nv), np.zeros(model.nv), self._plate
-        rk, work = np.empty(integrators.work_size(6)), np.empty((N_LEGS, legs.OUT_COLUMNS))
-        motor, friction = self._motor, self.friction
-
-        def advance(x, xdot, tau):
-            tau_tree[motor] = tau
-            rk[0], rk[1], rk[2] = x
-            rk[3], rk[4], rk[5] = xdot
-            acc = tau_tree  # unread at stage 0
-            for _ in range(substeps):
-                for stage in range(4):
-                    status, leg = rk4_stage(rk, stage, h, acc, plate, table, asm.q_index, asm.v_index, work, q, v)
-                    if status != legs.OK:
-                        _raise_stage(asm, status, rk, leg)
-                    if friction is not None:
-                        tau_tree[motor] = np.asarray(tau, dtype=float) - friction.torque(v[motor])
-                    acc = dynamics(model, data, q, v, tau_tree, cmodels, cdatas, prox)
-                if rk4_finish(rk, h, acc, plate) != legs.OK:
-                    _check_finite(np.array([math.nan]), rk[24:27])
-            return (rk[0], rk[1], rk[2]), (rk[3], rk[4], rk[5])
-
-        return advance
+        return closed_loop_fast.fast_stepper(self, h, substeps)
 
     def fast_terms(self):
         """(x, v) ↦ (M as 6 numbers, c + g (3)) from one constraint-dynamics solve (r4pin.models.plant), or None
@@ -444,32 +386,7 @@ class ClosedLoopModel(LoopClosedTree):
         M = (M⁻¹)⁻¹ and c + g = −M·ẍ₀: the quantities of :meth:`task_space_terms`
         by another algorithm (friction excluded, as there).
         """
-        kernel = self.kernel()
-        if kernel is not None:
-            return _generated_terms(kernel, self._assembly.legs)
-        if not self._fast_path_allowed():
-            return None
-        model, data, cmodels, cdatas, prox = self.model, self.data, self._cmodels, self._cdatas, self.prox
-        q, v, zero, chol, rhs, rows = self._q, self._v, self._zero, self._chol, self._plate_rhs, self._plate_rows
-        p0, p1, p2 = self._plate.tolist()
-        r0, r1, r2 = rows
-        asm = self._assembly
-
-        def terms_at(x, xdot):
-            asm.into(x, xdot, q, v)
-            a = pin.constraintDynamics(model, data, q, v, zero, cmodels, cdatas, prox)
-            a0, a1, a2 = a[p0], a[p1], a[p2]
-            sol = chol.solve(rhs)
-            i0, i1, i2 = sol[r0].tolist()
-            i3, i4 = sol[r1, 1], sol[r1, 2]
-            i5 = sol[r2, 2]
-            ok, m, _ = _sym3.inv_sym3(i0, i1, i2, i3, i4, i5, 0.0)  # M⁻¹ is positive definite
-            if not (ok and math.isfinite(a0 + a1 + a2)):
-                _check_finite(np.array([math.nan]), x)
-            ma, mb, mc, md, me, mf = m
-            return m, (-(ma * a0 + mb * a1 + mc * a2), -(mb * a0 + md * a1 + me * a2), -(mc * a0 + me * a1 + mf * a2))
-
-        return terms_at
+        return closed_loop_fast.fast_terms(self)
 
 
 _TOPOLOGY_NOTED: set = set()
@@ -479,90 +396,12 @@ _TOPOLOGY_NOTED: set = set()
 KKT_SETTINGS = (1e-12, 0.0, 1)
 
 
-def _generated_stepper(kernel: PlantKernel, h: float, substeps: int, robot):
-    """A Stepper on the generated terms: one compiled call a step (r4pin.models.tree_dynamics.rk4_steps)."""
-    table, p, index, friction = kernel.table, kernel.parameters, kernel.index, kernel.friction
-    work, rk = np.empty((N_LEGS, legs.OUT_COLUMNS)), np.empty(integrators.work_size(6))
-    tw = tree_dynamics.new_work(index.shape[0])
-    step = tree_dynamics.rk4_steps
-
-    def advance(x, v, tau):
-        status, leg, x1, v1 = step(table, p, index, friction, x[0], x[1], x[2], v[0], v[1], v[2], tau[0], tau[1],
-                                   tau[2], tau[3], h, substeps, work, rk, tw)
-        if status != legs.OK:
-            _raise_at(robot, status, rk[24:27], leg)
-        return x1, v1
-
-    return advance
-
-
-def _generated_terms(kernel: PlantKernel, robot):
-    """(x, v) ↦ (M as 6 numbers, c + g (3)) on the generated terms."""
-    table, p, index = kernel.table, kernel.parameters, kernel.index
-    work, tw = np.empty((N_LEGS, legs.OUT_COLUMNS)), tree_dynamics.new_work(index.shape[0])
-    out = tw[5]
-
-    def terms_at(x, xdot):
-        status, leg = tree_dynamics.terms(table, p, index, x[0], x[1], x[2], xdot[0], xdot[1], xdot[2], work, tw)
-        if status != legs.OK:
-            _raise_at(robot, status, x, leg)
-        m = out.tolist()
-        return tuple(m[:6]), tuple(m[6:])
-
-    return terms_at
-
-
-def _raise_at(robot, status: int, x, leg: int):
-    if status in (legs.NONFINITE, legs.PARALLEL):
-        _check_finite(np.array([math.nan]), x)
-    robot.raise_for(status, x, leg)
-
-
-@njit(cache=True)
-def rk4_stage(rk, stage, h, acc, plate, table, q_index, v_index, work, q, v):
-    """Record the plate acceleration of stage − 1 (read from Pinocchio's ``acc`` at ``plate``) and
-    assemble the tree at stage ``stage``'s state into q, v
-    (r4pin.models.integrators, r4pin.models.tree); (status, leg)."""
-    if stage > 0:
-        k = np.empty(6)
-        a0, a1, a2 = acc[plate[0]], acc[plate[1]], acc[plate[2]]
-        if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
-            return legs.NONFINITE, -1
-        k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a0, a1, a2
-        integrators.record(rk, 6, stage - 1, k)
-    integrators.stage_state(rk, 6, stage, h)
-    return tree.assemble(table, rk[24], rk[25], rk[26], rk[27], rk[28], rk[29], q_index, v_index, work, q, v)
-
-
-@njit(cache=True)
-def rk4_finish(rk, h, acc, plate):
-    """Combine the stages with the last stage's plate acceleration: rk[:6] = (x, ẋ) after the step; status."""
-    a0, a1, a2 = acc[plate[0]], acc[plate[1]], acc[plate[2]]
-    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
-        return legs.NONFINITE
-    k = np.empty(6)
-    k[0], k[1], k[2], k[3], k[4], k[5] = rk[27], rk[28], rk[29], a0, a1, a2
-    integrators.finish(rk, 6, h, k)
-    return legs.OK
-
-
-def _raise_stage(asm: TreeAssembly, status: int, rk: np.ndarray, leg: int):
-    _raise_at(asm.legs, status, rk[24:27], leg)
-
-
 def _one_state(x, xdot):
     x = as_points(x, 3, "x")
     v = np.zeros(3) if xdot is None else as_points(xdot, 3, "xdot")
     if x.shape != (3,) or v.shape != (3,):
         raise InvalidInputError(f"one plate state of shape (3,) is needed, got x {x.shape} and xdot {v.shape}")
     return x, v
-
-
-def _check_finite(xddot: np.ndarray, x) -> None:
-    if not np.isfinite(xddot).all():
-        raise SingularityError(
-            f"constraint dynamics returned a non-finite acceleration at x = {np.asarray(x)}: "
-            "the KKT system is singular there", kind="parallel", measure=0.0)
 
 
 def _check_tree(model: pin.Model, source: str) -> None:
