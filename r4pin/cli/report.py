@@ -79,7 +79,7 @@ def add(sub) -> None:
                    "default the committed one)")
     p.add_argument("--full", action="store_true", help="every part at its full size (the 20 s spiral, the full "
                    "identification, larger studies and grids: many minutes)")
-    p.add_argument("--quick", action="store_true", help=argparse.SUPPRESS)  # the default (earlier versions' flag)
+    p.add_argument("--quick", action="store_true", help=argparse.SUPPRESS)  # the default, still accepted
     p.add_argument("--check", action="store_true",
                    help="regenerate in a scratch folder and compare every number with the committed summary.json")
     p.add_argument("--studies", choices=("off", "quick", "report", "full"),

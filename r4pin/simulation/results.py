@@ -87,7 +87,7 @@ class SimulationOptions:
         failure: an :class:`ActuatorFailure` of the plant's motors, or None.
         record_every: the record keeps every this many-th sample (k = 0, N, 2N, ...;
             the controller and the plant still run every sample). 1 (every sample)
-            is left out of :meth:`to_dict`, so such files read as before.
+            is left out of :meth:`to_dict`, so a file written without the option has no such field.
         payload: changes of the mass the plate carries, ((time [s], mass [kg]), ...) in increasing time: from
             the first sample at or after ``time`` the plate carries ``mass`` on top of the plant's own (0 before
             the first change; a pick and a release are two changes). The controller is not told. Left out of
