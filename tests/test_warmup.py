@@ -81,3 +81,13 @@ def test_simulate_on_the_command_line_compiles_its_own_run_first_and_says_so(mar
     assert main(argv) == 0
     second = capsys.readouterr()
     assert "compiling" not in second.err  # remembered: at once to the run
+
+
+def test_the_second_process_reports_its_failure_and_is_stopped_when_interrupted():
+    child = warmup._Child("no such plant")
+    with pytest.raises(RuntimeError, match="second process failed: KeyError"):
+        child.result()
+    child.stop()
+    running = warmup._Child("closed-loop")  # stopped at once, mid-compile or mid-import: no process left
+    running.stop()
+    assert not running._process.is_alive() and running._process.exitcode is not None

@@ -217,16 +217,9 @@ def _legs_at_level(level: str) -> None:
 
 
 def _compile_for_a_run(step: str) -> float:
-    """In the second process of :func:`ensure_warm_for_run`: the legs at VELOCITY and the forward kinematics
-    (what a controller's plate estimate and joint reference call), then the plant's step; the seconds it took."""
-    import numpy as np
-
-    from ..robot import kinematics
-    from ..robot.params import R4Params
-
+    """In the second process of r4pin.simulation.warmup.ensure_warm_for_run: the legs at VELOCITY (what the
+    reference's check and a controller's joint reference call), then the plant's step; the seconds it took."""
     start = time.perf_counter()
     _legs_at_level("VELOCITY")
-    p = R4Params()
-    kinematics.forward_kinematics(kinematics.inverse_kinematics(np.array(p.home), p), p)
     _STEPS[step]()
     return time.perf_counter() - start

@@ -192,8 +192,8 @@ def _plant_step(plant) -> str | None:
 def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet: bool = False,
                         stream=None) -> float | None:
     """Compile what one run of ``controller`` on ``plant`` needs, if it is not compiled yet for this CPU: the
-    plant's step in a second process (the slowest kernels, the closed-loop plant's generated terms) while this
-    process compiles the controller's law and the reference's check, then ``rehearse()`` (the same run over a
+    plant's step (and the legs at one level) in a second process while this one compiles the reference's check
+    and the controller's law, then ``rehearse()`` (the same run over a
     few samples: the loop for this law and this plant, compiled here and loaded from the cache by the run).
     Progress on ``stream`` (standard error) unless ``quiet``. The seconds it took, or None (at once) if every
     group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled already."""
@@ -214,44 +214,78 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
         print("  this run's kernels only (r4pin warmup compiles them all)", file=stream, flush=True)
     step = _plant_step(plant)
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    pool = future = None
-    if step is not None and cpus > 1:
-        import multiprocessing
-
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        future = pool.submit(_compile_for_a_run, step)
+    child = _Child(step) if step is not None and cpus > 1 else None
     parts = {}
     try:
-        # The order shares the work out: the other process compiles the legs at level VELOCITY and the forward
-        # kinematics (which the reference's check and the law call), then the plant's step; this one meanwhile
-        # the legs at the other levels, then the reference's check and the law (the other process's kernels
-        # loaded from the cache by then), then the loop, which needs everything.
-        show(f"the {type(plant).__name__} step{' (another process)' if future else ''}; here the reference's check")
+        # The order shares the work out: the other process compiles the legs at level VELOCITY (which the
+        # reference's check and the law call), then the plant's step; this one meanwhile the legs at the other
+        # levels, then the reference's check and the law (VELOCITY loaded from the cache by then), then the
+        # loop, which needs everything.
+        show(f"the {type(plant).__name__} step{' (another process)' if child else ''}; here the reference's check")
         start_check = time.perf_counter()
-        if future is not None:
+        if child is not None:
             for level in ("RATES", "IK", "JACOBIAN"):
                 _legs_at_level(level)
         _legs_for_checks()
         parts["the reference's check"] = time.perf_counter() - start_check
         show("the controller's law")
         parts["the law"] = compile_controller(controller)
-        if future is not None:
+        if child is not None:
             show(f"waiting for the {type(plant).__name__} step")
-            parts["the plant's step (another process)"] = future.result()
+            parts["the plant's step (another process)"] = child.result()
         elif step is not None:
             show(f"the {type(plant).__name__} step")
             parts["the plant's step"] = _compile_step(step)
         show("the loop (a rehearsal of the run)")
         parts["the loop"] = _timed(rehearse)
     finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
+        if child is not None:
+            child.stop()
     _remember_run(key)
     seconds = time.perf_counter() - start
     if not quiet:
         print(f"\r  compiled in {seconds:.0f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items()) + ")"
               + " " * 24, file=stream, flush=True)
     return seconds
+
+
+class _Child:
+    """:func:`_compile_for_a_run` in a process of its own (spawned: nothing of this one's state), stopped by
+    :meth:`stop` whatever it is doing (an interrupted warm-up leaves no process behind)."""
+
+    def __init__(self, step: str):
+        import multiprocessing
+
+        context = multiprocessing.get_context("spawn")
+        self._receive, send = context.Pipe(duplex=False)
+        self._process = context.Process(target=_child_main, args=(step, send), daemon=True)
+        self._process.start()
+        send.close()
+
+    def result(self) -> float:
+        """The seconds the other process took; RuntimeError naming its error if it failed."""
+        try:
+            ok, value = self._receive.recv()
+        except EOFError:
+            raise RuntimeError(f"the warm-up's second process ended with status {self._process.exitcode}") from None
+        if not ok:
+            raise RuntimeError(f"the warm-up's second process failed: {value}")
+        return value
+
+    def stop(self) -> None:
+        if self._process.is_alive():
+            self._process.terminate()
+        self._process.join()
+        self._receive.close()
+
+
+def _child_main(step: str, send) -> None:
+    try:
+        send.send((True, _compile_for_a_run(step)))
+    except BaseException as exc:  # reported to the parent, which raises it
+        send.send((False, f"{type(exc).__name__}: {exc}"))
+    finally:
+        send.close()
 
 
 def _timed(work: Callable[[], object]) -> float:
