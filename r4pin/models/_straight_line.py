@@ -5,9 +5,9 @@ floating-point operations on array elements at constant indices, and nothing els
 function operation by operation in Python, many times longer than LLVM then takes to compile it
 (docs/performance.md has the figures). :func:`intrinsic` reads the function's source (its Python syntax tree),
 checks that it is of that kind, and emits the same operations in the same order as LLVM IR (double precision,
-numba's rounding of each operation; the fast-math flags given, as numba's ``fastmath`` puts them on every floating-
-point instruction), inside a numba intrinsic that numba-compiled code calls like the function itself. Under
-``NUMBA_DISABLE_JIT`` the function runs as the Python it is.
+numba's rounding of each operation; the fast-math flags given, as numba's ``fastmath`` puts them on every
+floating-point instruction), inside a numba intrinsic that numba-compiled code calls like the function itself.
+Under ``NUMBA_DISABLE_JIT`` the function runs as the Python it is.
 
 The kind of function accepted (anything else is refused with the line it is on): a docstring, then
 assignments ``name = expr``, ``name += expr`` and ``out[k] = expr`` (an argument's element at constant
