@@ -28,6 +28,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic as _numba_intrinsic
 
+from ..errors import InvalidInputError
+
 __all__ = ["intrinsic", "StraightLineError"]
 
 _DOUBLE = ir.DoubleType()
@@ -36,7 +38,7 @@ _BINARY = {ast.Add: "fadd", ast.Sub: "fsub", ast.Mult: "fmul", ast.Div: "fdiv"}
 _COMPARE = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">="}
 
 
-class StraightLineError(ValueError):
+class StraightLineError(InvalidInputError):
     """The function is not of the straight-line kind :func:`intrinsic` compiles."""
 
 
@@ -65,8 +67,10 @@ def _dimensions(name: str, arguments: list[str], body: list[ast.stmt]) -> dict[s
     for node in (n for statement in body for n in ast.walk(statement)):
         if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and node.value.id in arguments:
             n = len(node.slice.elts) if isinstance(node.slice, ast.Tuple) else 1
-            if dims.setdefault(node.value.id, n) != n or n not in (1, 2):
-                _fail(node, f"{node.value.id} indexed with {n} and {dims[node.value.id]} indices", name)
+            if n not in (1, 2):
+                _fail(node, f"{node.value.id} indexed with {n} indices (1 or 2 accepted)", name)
+            if dims.setdefault(node.value.id, n) != n:
+                _fail(node, f"{node.value.id} indexed with {n} and with {dims[node.value.id]} indices", name)
     return dims
 
 
