@@ -91,3 +91,19 @@ def test_the_second_process_reports_its_failure_and_is_stopped_when_interrupted(
     running = warmup._Child("closed-loop")  # stopped at once, mid-compile or mid-import: no process left
     running.stop()
     assert not running._process.is_alive() and running._process.exitcode is not None
+
+
+def test_the_loop_compiled_with_the_idle_law_is_the_loop_every_law_runs_in():
+    # the second process compiles the loop for the plant with a law that commands no torque (_loop_for): a run
+    # of any other law on that plant must find it compiled, not compile a loop of its own
+    from r4pin.simulation import sampled_loop
+    from r4pin.simulation._warmup_groups import _loop_for
+
+    p, spiral, plant = _setup()
+    _loop_for(plant)
+    compiled = set(sampled_loop._samples.overloads)
+    assert compiled
+    for controller in (DualSpace(p), JointPID(p, kffa=0.01)):
+        result = simulate(spiral, controller, plant, duration=1e-3)
+        assert np.abs(result.tau).max() > 0.0  # a law of its own ran, not the idle one
+    assert set(sampled_loop._samples.overloads) == compiled

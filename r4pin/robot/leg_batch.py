@@ -16,29 +16,16 @@ from .leg_kernel import _leg_ik, _leg_jacobian, _leg_rates, _leg_tree_trig, leg
 __all__ = ["point", "batch", "BATCH"]
 
 
-@njit(cache=True, inline="always")
-def _first_failing(s0, s1, s2, s3):
-    """(status, leg) of the first of four legs' statuses that is not OK; (OK, −1) if none."""
-    if s0 != OK:
-        return s0, 0
-    if s1 != OK:
-        return s1, 1
-    if s2 != OK:
-        return s2, 2
-    if s3 != OK:
-        return s3, 3
-    return OK, -1
-
-
-# The four legs evaluated one after the other with no early exit, their statuses looked at after (leg): their
-# independent arithmetic overlaps. The hot levels have kernels of their own, the level a constant: one
-# branch-free block (docs/performance.md, "By module", has what each costs).
+# Every level's kernel is the four legs in a loop, evaluated one after the other with no early exit, the first
+# failing leg's status kept (leg): the leg's stages are compiled once by numba and inlined by LLVM
+# (forceinline: LLVM's alwaysinline), which unrolls the loop into one block whose four legs' independent
+# arithmetic overlaps, the level a constant (docs/performance.md, "By module", has what each costs).
 # None allocates or returns an array: compiled without numba's reference counting
 # (r4pin.simulation.sampled_loop._samples).
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_level(table, x0, x1, x2, v0, v1, v2, level, out):
-    """Levels TREE and TREE_ACCEL (not hot: the public functions of r4pin.models.tree): the legs in a loop, as
-    :func:`_at_jacobian`."""
+    """Levels TREE and TREE_ACCEL (not hot: the public functions of r4pin.models.tree), the level read at run
+    time."""
     first, leg_index = OK, -1
     for i in range(4):
         s = leg(table, i, x0, x1, x2, v0, v1, v2, level, out)
@@ -49,16 +36,14 @@ def _at_level(table, x0, x1, x2, v0, v1, v2, level, out):
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_ik(table, x0, x1, x2, out):
-    s0 = _leg_ik(table, 0, x0, x1, x2, out)
-    s1 = _leg_ik(table, 1, x0, x1, x2, out)
-    s2 = _leg_ik(table, 2, x0, x1, x2, out)
-    s3 = _leg_ik(table, 3, x0, x1, x2, out)
-    return _first_failing(s0, s1, s2, s3)
+    first, leg_index = OK, -1
+    for i in range(4):
+        s = _leg_ik(table, i, x0, x1, x2, out)
+        if s != OK and first == OK:
+            first, leg_index = s, i
+    return first, leg_index
 
 
-# Not a hot level (the Jacobian of the public functions and of a robot's check): the legs in a loop, the leg's code
-# compiled once rather than four times (RATES and VELOCITY keep the four written out; docs/performance.md,
-# "By module", has what each costs)
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_jacobian(table, x0, x1, x2, out):
     first, leg_index = OK, -1
@@ -69,8 +54,6 @@ def _at_jacobian(table, x0, x1, x2, out):
     return first, leg_index
 
 
-# The legs in a loop: the leg is long enough that the CPU overlaps the iterations as it would four written-out
-# legs, and its code is compiled once rather than four times (docs/performance.md, "By module")
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _at_tree_trig(table, x0, x1, x2, v0, v1, v2, out):
     first, leg_index = OK, -1
@@ -81,13 +64,14 @@ def _at_tree_trig(table, x0, x1, x2, v0, v1, v2, out):
     return first, leg_index
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _four_rates(table, x0, x1, x2, v0, v1, v2, angle, out):
-    s0 = _leg_rates(table, 0, x0, x1, x2, v0, v1, v2, angle, out)
-    s1 = _leg_rates(table, 1, x0, x1, x2, v0, v1, v2, angle, out)
-    s2 = _leg_rates(table, 2, x0, x1, x2, v0, v1, v2, angle, out)
-    s3 = _leg_rates(table, 3, x0, x1, x2, v0, v1, v2, angle, out)
-    return _first_failing(s0, s1, s2, s3)
+    first, leg_index = OK, -1
+    for i in range(4):
+        s = _leg_rates(table, i, x0, x1, x2, v0, v1, v2, angle, out)
+        if s != OK and first == OK:
+            first, leg_index = s, i
+    return first, leg_index
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -106,8 +90,8 @@ def point(table, x0, x1, x2, v0, v1, v2, level, out):
     Levels IK, JACOBIAN, VELOCITY, RATES and TREE_TRIG run kernels of their own, TREE and TREE_ACCEL one kernel
     taking the level. In compiled code a level that is a constant (``legs.RATES``) picks its kernel when the
     caller compiles (:func:`_point_typed`): the caller compiles and calls that kernel only; a level known at run
-    time only dispatches among all of them. The kernels are not inlined (four inlined legs at each of the hot
-    path's calls would multiply the first-use compilation: docs/performance.md)."""
+    time only dispatches among all of them. The kernels are called, not inlined into their callers (four legs
+    inlined at each of the hot path's calls would multiply the first-use compilation: docs/performance.md)."""
     if level == RATES:
         return _at_rates(table, x0, x1, x2, v0, v1, v2, out)
     if level == VELOCITY:

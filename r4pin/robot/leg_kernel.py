@@ -108,10 +108,12 @@ def _rates(cq, sq, ux, uy, tx, ty, lx, lz, inv_den, inv_cos_tilt, inv_Li, qd, ex
     return (lz * lxd - lx * lzd) * inv_den, dt * inv_cos_tilt, lxd, lzd
 
 
-# The leg's arithmetic in stages, one a level, inlined where they are used: a kernel of one level types and
-# compiles its stages only. The composers (leg, _leg_ik, _leg_rates) write out; the kernels they are inlined
-# into count no references (_nrt=False), so passing them the table costs nothing.
-@njit(cache=True, error_model="numpy", inline="always")
+# The leg's arithmetic in stages, one a level, each typed and compiled once by numba and inlined by LLVM where it
+# is called (forceinline: LLVM's alwaysinline; numba's own inlining, inline="always", types the inlined code again
+# at every call, several times the first-use compilation: docs/performance.md, "By module"). A kernel of one level
+# compiles its stages only. The composers (leg, _leg_ik, _leg_rates, ...) write out; they and the kernels they are
+# inlined into count no references (_nrt=False), so passing them the table costs nothing.
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _triangle(table, i, x0, x1, x2):
     """Level IK's arithmetic for leg i (the module docstring's triangle) but the angle: (status OK, UNREACHABLE
     or MIRRORED, u (x, y), t (x, y), cos q, sin q, p, li·cos q, li·sin q, d_z)."""
@@ -136,7 +138,7 @@ def _triangle(table, i, x0, x1, x2):
     return status, ux, uy, tx, ty, cq, sq, px, py, pz, lc, ls, dz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _jacobian(status, serial_limit, ux, uy, px, py, lc, ls, dz):
     """Level JACOBIAN's stage after :func:`_triangle`: (status, now SERIAL too, d·s, B − A (x, y), d (x, y),
     s, 1/(d·s), the Jm row)."""
@@ -150,7 +152,7 @@ def _jacobian(status, serial_limit, ux, uy, px, py, lc, ls, dz):
     return status, ds, ax, ay, dx, dy, sx, sy, sz, inv_ds, dx * inv_ds, dy * inv_ds, dz * inv_ds
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _velocity(v0, v1, v2, ax, ay, dx, dy, dz, ls, sx, sy, sz, inv_ds, jx, jy, jz):
     """Level VELOCITY's stage at ẋ = v: (q̇, ḋ, J̇m·ẋ)."""
     qd = jx * v0 + jy * v1 + jz * v2
@@ -159,16 +161,16 @@ def _velocity(v0, v1, v2, ax, ay, dx, dy, dz, ls, sx, sy, sz, inv_ds, jx, jy, jz
     return qd, ex, ey, ez, jd
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     """Leg i at the plate state (x, ẋ), evaluated up to ``level``; writes row i of ``out`` (4, OUT_COLUMNS).
 
     Returns the status (OK, UNREACHABLE, MIRRORED, SERIAL: the first of the checks the leg fails, in that
     order). Every quantity of ``level`` is written whatever the status, with no early exit (a refused leg's
     are meaningless, NaN or infinite: IEEE arithmetic, nothing raises), so that the four legs of
-    :func:`point`, inlined there, overlap in the CPU's pipeline. ẋ is read from level VELOCITY on. Level
-    RATES: VELOCITY's quantities except q (column Q is left as it was); level TREE_TRIG: TREE_ACCEL's except
-    the angles. Levels IK, VELOCITY and RATES have composers of their own (:func:`_leg_ik`,
+    :func:`~r4pin.robot.leg_batch.point`, inlined there, overlap in the CPU's pipeline. ẋ is read from level
+    VELOCITY on. Level RATES: VELOCITY's quantities except q (column Q is left as it was); level TREE_TRIG:
+    TREE_ACCEL's except the angles. Levels IK, VELOCITY and RATES have composers of their own (:func:`_leg_ik`,
     :func:`_leg_rates`) of the same stages.
     """
     status, ux, uy, tx, ty, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)
@@ -201,7 +203,7 @@ def leg(table, i, x0, x1, x2, v0, v1, v2, level, out):
     return status
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _tree(table, i, ux, uy, tx, ty, cq, sq, dx, dy, dz, qd, ex, ey, ez, angles, out):
     """Level TREE's stage after :func:`_velocity`: the forearm's universal-joint angles (with ``angles``), their
     rates and the cosines and sines of q, θ1, θ2 into row i of ``out``; returns what level TREE_ACCEL's stage
@@ -225,7 +227,7 @@ def _tree(table, i, ux, uy, tx, ty, cq, sq, dx, dy, dz, qd, ex, ey, ez, angles, 
     return inv_Li, lx, lz, inv_den, inv_cos_tilt, swing_d, tilt_d, lxd, lzd, ly
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _tree_accel(i, ux, uy, tx, ty, cq, sq, ax, ay, ls, sx, sy, sz, jx, jy, jz, qd, jd, inv_Li, lx, ly, lz, inv_den,
                 inv_cos_tilt, swing_d, tilt_d, lxd, lzd, out):
     """Level TREE_ACCEL's stage after :func:`_tree`: the rows of ∂θ/∂x and θ̈ at ẍ = 0 into row i of ``out``."""
@@ -249,7 +251,7 @@ def _tree_accel(i, ux, uy, tx, ty, cq, sq, ax, ay, ls, sx, sy, sz, jx, jy, jz, q
     out[i, TILT_A0] = (lydd + ly * tilt_d * tilt_d) * inv_cos_tilt
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _leg_jacobian(table, i, x0, x1, x2, out):
     """:func:`leg` at level JACOBIAN."""
     status, ux, uy, _, _, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)
@@ -262,7 +264,7 @@ def _leg_jacobian(table, i, x0, x1, x2, out):
     return status
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _leg_tree_trig(table, i, x0, x1, x2, v0, v1, v2, out):
     """:func:`leg` at level TREE_TRIG (TREE_ACCEL's quantities without the angles)."""
     status, ux, uy, tx, ty, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)
@@ -280,7 +282,7 @@ def _leg_tree_trig(table, i, x0, x1, x2, v0, v1, v2, out):
     return status
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _leg_ik(table, i, x0, x1, x2, out):
     """:func:`leg` at level IK."""
     status, _, _, _, _, cq, sq, _, _, _, _, _, dz = _triangle(table, i, x0, x1, x2)
@@ -289,7 +291,7 @@ def _leg_ik(table, i, x0, x1, x2, out):
     return status
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", _nrt=False, forceinline=True)
 def _leg_rates(table, i, x0, x1, x2, v0, v1, v2, angle, out):
     """:func:`leg` at level VELOCITY, or RATES without ``angle``."""
     status, ux, uy, _, _, cq, sq, px, py, pz, lc, ls, dz = _triangle(table, i, x0, x1, x2)

@@ -7,6 +7,11 @@ from __future__ import annotations
 
 import time
 
+from ..control.base import Controller
+from ..control.laws import law
+
+#: the duration [s] of a rehearsal (ten samples at 10 kHz): the run over so few samples compiles its loop
+REHEARSAL = 1e-3
 
 def _compile_group(name: str) -> float:
     """Compile (or load) one group's kernels in this process; the seconds it took."""
@@ -218,8 +223,34 @@ def _legs_at_level(level: str) -> None:
 
 def _compile_for_a_run(step: str) -> float:
     """In the second process of r4pin.simulation.warmup.ensure_warm_for_run: the legs at VELOCITY (what the
-    reference's check and a controller's joint reference call), then the plant's step; the seconds it took."""
+    reference's check and a controller's joint reference call), the reference's check, the plant's step, then
+    the loop for that plant (:func:`_loop_for`); the seconds it took."""
     start = time.perf_counter()
     _legs_at_level("VELOCITY")
-    _STEPS[step]()
+    _legs_for_checks()
+    _loop_for(_STEPS[step]())
     return time.perf_counter() - start
+
+
+def _loop_for(plant) -> None:
+    """The compiled run's loop for ``plant``: the loop calls the law through a function pointer of the one law
+    signature (r4pin.control.laws), so it is the same loop for every law, compiled here by a short run of
+    :class:`_Idle` (whose law compiles in a fraction of a second) and loaded from the cache by any law's run."""
+    from ..trajectories import Spiral
+    from .loop import simulate
+
+    simulate(Spiral(), _Idle(plant.params), plant, duration=REHEARSAL)
+
+
+@law
+def _idle_law(t, q, xd, vd, ad, gains, memory, ctx, tau):
+    """A law that commands no torque (what :func:`_loop_for` compiles the loop with)."""
+    for i in range(4):
+        tau[i] = 0.0
+    return 0
+
+
+class _Idle(Controller):
+    """No torque: the loop's rehearsal only."""
+
+    law = _idle_law

@@ -32,7 +32,15 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
-from ._warmup_groups import _GROUPS, _compile_for_a_run, _compile_group, _compile_step, _legs_at_level, _legs_for_checks
+from ._warmup_groups import (
+    _GROUPS,
+    REHEARSAL,
+    _compile_for_a_run,
+    _compile_group,
+    _compile_step,
+    _legs_at_level,
+    _legs_for_checks,
+)
 
 __all__ = ["TARGETS", "warm_up", "is_warm", "announce", "ensure_warm", "cache_folder", "compile_controller",
            "WarmupReport", "run_key", "ensure_warm_for_run", "REHEARSAL"]
@@ -148,10 +156,6 @@ def warm_up(processes: int | None = None, progress: Callable[[int, int, str], No
     return WarmupReport(times, time.perf_counter() - start, processes, folder)
 
 
-#: the duration [s] of a rehearsal (ten samples at 10 kHz): the run over so few samples compiles its loop
-REHEARSAL = 1e-3
-
-
 def run_key(controller, plant) -> str:
     """What :func:`ensure_warm_for_run` remembers as compiled: the plant's and the controller's classes (a law's
     compiled code depends on its class; the loop's on the law and the plant, not on their numbers)."""
@@ -192,11 +196,11 @@ def _plant_step(plant) -> str | None:
 def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet: bool = False,
                         stream=None) -> float | None:
     """Compile what one run of ``controller`` on ``plant`` needs, if it is not compiled yet for this CPU: the
-    plant's step (and the legs at one level) in a second process while this one compiles the reference's check
-    and the controller's law, then ``rehearse()`` (the same run over a
-    few samples: the loop for this law and this plant, compiled here and loaded from the cache by the run).
-    Progress on ``stream`` (standard error) unless ``quiet``. The seconds it took, or None (at once) if every
-    group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled already."""
+    reference's check, the plant's step and the loop for that plant (the same loop for every law) in a second
+    process while this one compiles the controller's law, then ``rehearse()`` (the same run over a few samples,
+    which loads them all from the cache and compiles what is left). Progress on ``stream`` (standard error)
+    unless ``quiet``. The seconds it took, or None (at once) if every group (:func:`is_warm`) or this pair
+    (:func:`run_key`) is compiled already."""
     from numba import config
 
     key = run_key(controller, plant)
@@ -218,26 +222,26 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
     parts = {}
     try:
         # The order shares the work out: the other process compiles the legs at level VELOCITY (which the
-        # reference's check and the law call), then the plant's step; this one meanwhile the legs at the other
-        # levels, then the reference's check and the law (VELOCITY loaded from the cache by then), then the
-        # loop, which needs everything.
-        show(f"the {type(plant).__name__} step{' (another process)' if child else ''}; here the reference's check")
-        start_check = time.perf_counter()
+        # reference's check and the law call), the reference's check, the plant's step, then the loop for the
+        # plant; this one meanwhile the legs at level RATES, then the law (VELOCITY loaded from the cache by
+        # then), then rehearses the run, which needs everything.
+        name = type(plant).__name__
         if child is not None:
-            for level in ("RATES", "IK", "JACOBIAN"):
-                _legs_at_level(level)
-        _legs_for_checks()
-        parts["the reference's check"] = time.perf_counter() - start_check
+            show(f"the reference's check, the {name} step and the loop (another process); here the legs")
+            parts["the legs"] = _timed(lambda: _legs_at_level("RATES"))
+        else:
+            show("the reference's check")
+            parts["the reference's check"] = _timed(_legs_for_checks)
         show("the controller's law")
         parts["the law"] = compile_controller(controller)
         if child is not None:
-            show(f"waiting for the {type(plant).__name__} step")
-            parts["the plant's step (another process)"] = child.result()
+            show(f"waiting for the {name} step and the loop")
+            parts["the check, the plant's step and the loop (another process)"] = child.result()
         elif step is not None:
-            show(f"the {type(plant).__name__} step")
+            show(f"the {name} step")
             parts["the plant's step"] = _compile_step(step)
-        show("the loop (a rehearsal of the run)")
-        parts["the loop"] = _timed(rehearse)
+        show("a rehearsal of the run")
+        parts["the rehearsal"] = _timed(rehearse)
     finally:
         if child is not None:
             child.stop()
