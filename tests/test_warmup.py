@@ -107,3 +107,22 @@ def test_the_loop_compiled_with_the_idle_law_is_the_loop_every_law_runs_in():
         result = simulate(spiral, controller, plant, duration=1e-3)
         assert np.abs(result.tau).max() > 0.0  # a law of its own ran, not the idle one
     assert set(sampled_loop._samples.overloads) == compiled
+
+
+def test_the_split_the_second_process_compiles_is_the_one_a_law_calls():
+    # _torque_split compiles blocks.split for the types it names; a law compiled afresh (not from the cache)
+    # that calls the split must find that specialisation, not type one of its own
+    from r4pin.control import blocks
+    from r4pin.control.laws import compile_law, law
+    from r4pin.simulation._warmup_groups import _torque_split
+
+    @law(cache=False)
+    def splitting(t, q, xd, vd, ad, gains, memory, ctx, tau):
+        blocks.split(ctx, t, tau)
+        return blocks.OK
+
+    _torque_split()
+    compiled = set(blocks.split.overloads)
+    compile_law(splitting)
+    assert set(blocks.split.overloads) == compiled
+    assert warmup._splits_torque(DualSpace(R4Params())) and not warmup._splits_torque(JointPID(R4Params()))

@@ -221,15 +221,25 @@ def _legs_at_level(level: str) -> None:
     legs.Legs(p).evaluate(x, x * 0.1, level=getattr(legs, level))
 
 
-def _compile_for_a_run(step: str) -> float:
-    """In the second process of r4pin.simulation.warmup.ensure_warm_for_run: the legs at VELOCITY (what the
-    reference's check and a controller's joint reference call), the reference's check, the plant's step, then
-    the loop for that plant (:func:`_loop_for`); the seconds it took."""
+def _compile_for_a_run(step: str, split: bool = False) -> float:
+    """In the second process of r4pin.simulation.warmup.ensure_warm_for_run: with ``split`` the torque split
+    (:func:`_torque_split`), the plant's step, then the loop for that plant (:func:`_loop_for`); the seconds it
+    took."""
     start = time.perf_counter()
-    _legs_at_level("VELOCITY")
-    _legs_for_checks()
+    if split:
+        _torque_split()
     _loop_for(_STEPS[step]())
     return time.perf_counter() - start
+
+
+def _torque_split() -> None:
+    """r4pin.control.blocks.split compiled for the types a law calls it with (the law's context, t, τ), and with
+    it the torque distribution's kernels, which blocks.distribute calls too (r4pin.control.distribution)."""
+    from numba import types
+
+    from ..control import blocks, laws
+
+    blocks.split.compile((laws.context_type(), types.float64, laws.VECTOR))
 
 
 def _loop_for(plant) -> None:

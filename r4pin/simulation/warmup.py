@@ -196,11 +196,11 @@ def _plant_step(plant) -> str | None:
 def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet: bool = False,
                         stream=None) -> float | None:
     """Compile what one run of ``controller`` on ``plant`` needs, if it is not compiled yet for this CPU: the
-    reference's check, the plant's step and the loop for that plant (the same loop for every law) in a second
-    process while this one compiles the controller's law, then ``rehearse()`` (the same run over a few samples,
-    which loads them all from the cache and compiles what is left). Progress on ``stream`` (standard error)
-    unless ``quiet``. The seconds it took, or None (at once) if every group (:func:`is_warm`) or this pair
-    (:func:`run_key`) is compiled already."""
+    torque split its law ends with, the plant's step and the loop for that plant (the same loop for every law)
+    in a second process while this one compiles the reference's check and the controller's law, then
+    ``rehearse()`` (the same run over a few samples, which loads them all from the cache and compiles what is
+    left). Progress on ``stream`` (standard error) unless ``quiet``. The seconds it took, or None (at once) if
+    every group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled already."""
     from numba import config
 
     key = run_key(controller, plant)
@@ -218,25 +218,21 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
         print("  this run's kernels only (r4pin warmup compiles them all)", file=stream, flush=True)
     step = _plant_step(plant)
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    child = _Child(step) if step is not None and cpus > 1 else None
+    child = _Child(step, _splits_torque(controller)) if step is not None and cpus > 1 else None
     parts = {}
     try:
-        # The order shares the work out: the other process compiles the legs at level VELOCITY (which the
-        # reference's check and the law call), the reference's check, the plant's step, then the loop for the
-        # plant; this one meanwhile the legs at level RATES, then the law (VELOCITY loaded from the cache by
-        # then), then rehearses the run, which needs everything.
+        # The order shares the work out: the other process compiles the torque split (if the law calls it),
+        # the plant's step, then the loop for the plant; this one meanwhile the legs at the levels the
+        # reference's check and the law call and the check, then the law (the split loaded from the cache by
+        # the time its typing reaches it), then rehearses the run, which needs everything.
         name = type(plant).__name__
-        if child is not None:
-            show(f"the reference's check, the {name} step and the loop (another process); here the legs")
-            parts["the legs"] = _timed(lambda: _legs_at_level("RATES"))
-        else:
-            show("the reference's check")
-            parts["the reference's check"] = _timed(_legs_for_checks)
+        show(f"the {name} step and the loop{' (another process)' if child else ''}; here the reference's check")
+        parts["the reference's check"] = _timed(lambda: _check(child is not None))
         show("the controller's law")
         parts["the law"] = compile_controller(controller)
         if child is not None:
             show(f"waiting for the {name} step and the loop")
-            parts["the check, the plant's step and the loop (another process)"] = child.result()
+            parts["the split, the plant's step and the loop (another process)"] = child.result()
         elif step is not None:
             show(f"the {name} step")
             parts["the plant's step"] = _compile_step(step)
@@ -253,16 +249,33 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
     return seconds
 
 
+def _check(shared: bool) -> None:
+    """The reference's check (with ``shared``, first the legs at the levels the law calls too)."""
+    if shared:
+        for level in ("RATES", "VELOCITY"):
+            _legs_at_level(level)
+    _legs_for_checks()
+
+
+def _splits_torque(controller) -> bool:
+    """Whether the controller's law calls r4pin.control.blocks.split or blocks.distribute by name (then the
+    second process compiles the split ahead: a guess that orders the work, not one that decides what is
+    compiled)."""
+    law = getattr(type(controller), "law", None)
+    code = getattr(getattr(law, "py_func", law), "__code__", None)
+    return code is not None and bool({"split", "distribute"} & set(code.co_names))
+
+
 class _Child:
     """:func:`_compile_for_a_run` in a process of its own (spawned: nothing of this one's state), stopped by
     :meth:`stop` whatever it is doing (an interrupted warm-up leaves no process behind)."""
 
-    def __init__(self, step: str):
+    def __init__(self, step: str, split: bool = False):
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")
         self._receive, send = context.Pipe(duplex=False)
-        self._process = context.Process(target=_child_main, args=(step, send), daemon=True)
+        self._process = context.Process(target=_child_main, args=(step, split, send), daemon=True)
         self._process.start()
         send.close()
 
@@ -283,9 +296,9 @@ class _Child:
         self._receive.close()
 
 
-def _child_main(step: str, send) -> None:
+def _child_main(step: str, split: bool, send) -> None:
     try:
-        send.send((True, _compile_for_a_run(step)))
+        send.send((True, _compile_for_a_run(step, split)))
     except BaseException as exc:  # reported to the parent, which raises it
         send.send((False, f"{type(exc).__name__}: {exc}"))
     finally:
