@@ -126,3 +126,13 @@ def test_the_split_the_second_process_compiles_is_the_one_a_law_calls():
     compile_law(splitting)
     assert set(blocks.split.overloads) == compiled
     assert warmup._splits_torque(DualSpace(R4Params())) and not warmup._splits_torque(JointPID(R4Params()))
+
+
+def test_the_second_process_compiles_the_compiled_loop_only_for_a_controller_that_runs_compiled():
+    class InPython(DualSpace):  # a Python compute() over the class's law: the Python loop runs it
+        def compute(self, t, q, ref):
+            return np.zeros(4)
+
+    p = R4Params()
+    assert warmup._runs_compiled(DualSpace(p)) and not warmup._runs_compiled(InPython(p))
+    assert warmup._runs_compiled(object())  # not an r4pin Controller: taken as compiled (the loop compiled ahead)

@@ -13,6 +13,7 @@ from ..control.laws import law
 #: the duration [s] of a rehearsal (ten samples at 10 kHz): the run over so few samples compiles its loop
 REHEARSAL = 1e-3
 
+
 def _compile_group(name: str) -> float:
     """Compile (or load) one group's kernels in this process; the seconds it took."""
     start = time.perf_counter()
@@ -221,14 +222,16 @@ def _legs_at_level(level: str) -> None:
     legs.Legs(p).evaluate(x, x * 0.1, level=getattr(legs, level))
 
 
-def _compile_for_a_run(step: str, split: bool = False) -> float:
+def _compile_for_a_run(step: str, split: bool = False, loop: bool = True) -> float:
     """In the second process of r4pin.simulation.warmup.ensure_warm_for_run: with ``split`` the torque split
-    (:func:`_torque_split`), the plant's step, then the loop for that plant (:func:`_loop_for`); the seconds it
-    took."""
+    (:func:`_torque_split`), the plant's step, then with ``loop`` the compiled run's loop for that plant
+    (:func:`_loop_for`); the seconds it took."""
     start = time.perf_counter()
     if split:
         _torque_split()
-    _loop_for(_STEPS[step]())
+    plant = _STEPS[step]()
+    if loop:
+        _loop_for(plant)
     return time.perf_counter() - start
 
 

@@ -196,11 +196,12 @@ def _plant_step(plant) -> str | None:
 def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet: bool = False,
                         stream=None) -> float | None:
     """Compile what one run of ``controller`` on ``plant`` needs, if it is not compiled yet for this CPU: the
-    torque split its law ends with, the plant's step and the loop for that plant (the same loop for every law)
-    in a second process while this one compiles the reference's check and the controller's law, then
-    ``rehearse()`` (the same run over a few samples, which loads them all from the cache and compiles what is
-    left). Progress on ``stream`` (standard error) unless ``quiet``. The seconds it took, or None (at once) if
-    every group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled already."""
+    torque split its law ends with, the plant's step and the loop for that plant (the same loop for every law;
+    for a controller that runs compiled) in a second process while this one compiles the reference's check and
+    the controller's law, then ``rehearse()`` (the same run over a few samples, which loads them all from the
+    cache and compiles what is left). Progress on ``stream`` (standard error) unless ``quiet``. The seconds it
+    took, or None (at once) if every group (:func:`is_warm`) or this pair (:func:`run_key`) is compiled
+    already."""
     from numba import config
 
     key = run_key(controller, plant)
@@ -218,23 +219,28 @@ def ensure_warm_for_run(controller, plant, rehearse: Callable[[], object], quiet
         print("  this run's kernels only (r4pin warmup compiles them all)", file=stream, flush=True)
     step = _plant_step(plant)
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    child = _Child(step, _splits_torque(controller)) if step is not None and cpus > 1 else None
+    compiled = _runs_compiled(controller)
+    split = compiled and _splits_torque(controller)
+    child = _Child(step, split, compiled) if step is not None and cpus > 1 else None
     parts = {}
     try:
         # The order shares the work out: the other process compiles the torque split (if the law calls it),
-        # the plant's step, then the loop for the plant; this one meanwhile the legs at the levels the
+        # the plant's step, then the compiled run's loop for the plant (if the controller runs compiled: a
+        # Python controller runs the Python loop); this one meanwhile the legs at the levels the
         # reference's check and the law call and the check, then the law (the split loaded from the cache by
         # the time its typing reaches it), then rehearses the run, which needs everything.
-        name = type(plant).__name__
-        show(f"the {name} step and the loop{' (another process)' if child else ''}; here the reference's check")
+        name = f"the {type(plant).__name__} step"
+        if child is not None:
+            name = ", ".join(["the torque split"] * split + [name] + ["the loop"] * compiled) + " (another process)"
+        show(f"{name}; here the reference's check")
         parts["the reference's check"] = _timed(lambda: _check(child is not None))
         show("the controller's law")
         parts["the law"] = compile_controller(controller)
         if child is not None:
-            show(f"waiting for the {name} step and the loop")
-            parts["the split, the plant's step and the loop (another process)"] = child.result()
+            show(f"waiting for {name}")
+            parts[name] = child.result()
         elif step is not None:
-            show(f"the {name} step")
+            show(name)
             parts["the plant's step"] = _compile_step(step)
         show("a rehearsal of the run")
         parts["the rehearsal"] = _timed(rehearse)
@@ -257,6 +263,13 @@ def _check(shared: bool) -> None:
     _legs_for_checks()
 
 
+def _runs_compiled(controller) -> bool:
+    """Whether ``controller`` runs a compiled law (r4pin.control.base.Controller: its class's law, not a Python
+    compute()); a controller of another kind is taken as one that does."""
+    runs = getattr(controller, "_runs_compiled", None)
+    return bool(runs()) if callable(runs) else True
+
+
 def _splits_torque(controller) -> bool:
     """Whether the controller's law calls r4pin.control.blocks.split or blocks.distribute by name (then the
     second process compiles the split ahead: a guess that orders the work, not one that decides what is
@@ -270,12 +283,12 @@ class _Child:
     """:func:`_compile_for_a_run` in a process of its own (spawned: nothing of this one's state), stopped by
     :meth:`stop` whatever it is doing (an interrupted warm-up leaves no process behind)."""
 
-    def __init__(self, step: str, split: bool = False):
+    def __init__(self, step: str, split: bool = False, loop: bool = True):
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")
         self._receive, send = context.Pipe(duplex=False)
-        self._process = context.Process(target=_child_main, args=(step, split, send), daemon=True)
+        self._process = context.Process(target=_child_main, args=(step, split, loop, send), daemon=True)
         self._process.start()
         send.close()
 
@@ -296,9 +309,9 @@ class _Child:
         self._receive.close()
 
 
-def _child_main(step: str, split: bool, send) -> None:
+def _child_main(step: str, split: bool, loop: bool, send) -> None:
     try:
-        send.send((True, _compile_for_a_run(step, split)))
+        send.send((True, _compile_for_a_run(step, split, loop)))
     except BaseException as exc:  # reported to the parent, which raises it
         send.send((False, f"{type(exc).__name__}: {exc}"))
     finally:
