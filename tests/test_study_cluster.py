@@ -189,9 +189,11 @@ def _done(store) -> np.ndarray:
 def test_killed_driver_resumes_exactly(tmp_path, client):
     import psutil
 
-    # long enough that the kill lands mid-study however fast a run is (60 runs of 0.6 s: the whole spiral-quick
-    # case; 20 runs of 0.2 s all finished before the kill once the simplified spiral ran at 45x real time)
-    text = SMALL.replace("draws = 3", "draws = 30").replace("duration = 0.03", "duration = 0.6")
+    # long enough that the kill lands mid-study however fast a run is: the driver writes a task's runs together,
+    # and a study has about BATCHES_PER_WORKER tasks a worker whatever its size, so the window between the first
+    # task done and the last is a few tasks long: 200 runs of 0.6 s (the whole spiral-quick case), tasks of 25
+    # runs (60 runs, tasks of 7, all finished before the kill once on a slow CI host)
+    text = SMALL.replace("draws = 3", "draws = 100").replace("duration = 0.03", "duration = 0.6")
     study = _small(tmp_path, text)
     n = len(study.runs())
     store = tmp_path / "resume.zarr"
