@@ -274,7 +274,9 @@ def _splits_torque(controller) -> bool:
     """Whether the controller's law calls r4pin.control.blocks.split or blocks.distribute by name (then the
     second process compiles the split ahead: a guess that orders the work, not one that decides what is
     compiled)."""
-    law = getattr(type(controller), "law", None)
+    from ..control.base import _class_law
+
+    law = _class_law(type(controller))
     code = getattr(getattr(law, "py_func", law), "__code__", None)
     return code is not None and bool({"split", "distribute"} & set(code.co_names))
 
